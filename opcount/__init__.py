@@ -1,0 +1,35 @@
+"""opcount: what a model-based controller of a planar N-R arm costs to compute,
+and how well that cost splits across per-joint controllers.
+
+Python API (the CLI is a thin layer over it)::
+
+    >>> import opcount
+    >>> r = opcount.analyze(3, form="paper")
+    >>> round(r.eta_d, 2)
+    0.66
+    >>> arm = opcount.PlanarArm([10, 10, 10], [5, 6, 5])
+    >>> tau = arm.inverse_dynamics([0.1, 0.2, 0.3], [0, 0, 0], [0, 0, 0])
+"""
+
+from .analysis import AnalysisResult, analyze
+from .arm import MAX_DOF, PlanarArm, default_arm, load_params
+from .counting import OpCount
+from .errors import InvalidInputError, OpcountError
+from .forms import FORMS
+from .newton_euler import derive_program
+
+__all__ = [
+    "AnalysisResult",
+    "analyze",
+    "MAX_DOF",
+    "PlanarArm",
+    "default_arm",
+    "load_params",
+    "OpCount",
+    "OpcountError",
+    "InvalidInputError",
+    "FORMS",
+    "derive_program",
+]
+
+__version__ = "0.1.0"

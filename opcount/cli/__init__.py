@@ -1,0 +1,61 @@
+"""The `opcount` command: a thin click layer over the Python API."""
+
+from __future__ import annotations
+
+import sys
+
+import click
+
+from ..errors import OpcountError
+
+__all__ = ["cli", "main"]
+
+
+class _OneLineErrors(click.Group):
+    """Every usage or input error becomes one line on stderr and exit status 2."""
+
+    def main(self, args=None, prog_name=None, complete_var=None, standalone_mode=True, **extra):
+        try:
+            rv = super().main(args, prog_name, complete_var, standalone_mode=False, **extra)
+        except click.exceptions.Abort:
+            click.echo("opcount: aborted", err=True)
+            sys.exit(1)
+        except click.ClickException as exc:
+            click.echo(f"opcount: error: {exc.format_message()}", err=True)
+            sys.exit(2)
+        except OpcountError as exc:
+            click.echo(f"opcount: error: {exc}", err=True)
+            sys.exit(2)
+        except BrokenPipeError:  # `opcount ... | head`
+            sys.exit(0)
+        if not standalone_mode:
+            return rv
+        sys.exit(rv if isinstance(rv, int) else 0)
+
+
+@click.group(cls=_OneLineErrors, context_settings={"help_option_names": ["-h", "--help"]})
+@click.version_option(package_name="opcount")
+def cli() -> None:
+    """Operation counts of model-based controllers for planar N-R arms."""
+
+
+def _register() -> None:
+    from . import analyze, derive
+
+    for module in (analyze, derive):
+        cli.add_command(module.command)
+    for name in ("compare", "sweep", "fit", "generate", "simulate"):
+        try:
+            module = __import__(f"{__name__}.{name}", fromlist=["command"])
+        except ModuleNotFoundError as exc:
+            if exc.name != f"{__name__}.{name}":
+                raise
+            continue
+        cli.add_command(module.command)
+
+
+_register()
+
+
+def main() -> None:
+    cli()

@@ -1,0 +1,32 @@
+"""`opcount analyze`: per-joint counts, costs and distribution effectiveness of one form."""
+
+from __future__ import annotations
+
+import click
+
+from ..analysis import analyze
+from .options import arm_from_options, arm_options, cost_options, dof_option, form_option, output_options
+from .render import emit
+
+__all__ = ["command"]
+
+
+@click.command("analyze")
+@dof_option(required=False)
+@form_option()
+@cost_options
+@click.option("--control-law", is_flag=True, help="Count the control law of Eq. 4, not the dynamics alone.")
+@arm_options
+@output_options
+def command(dof, form, add_cost, mul_cost, control_law, masses, lengths, gravity, params, fmt, output):
+    """Count additions and multiplications per joint controller (the paper's Table 1).
+
+    Counts are symbolic: --masses/--lengths/--params only fix N and are validated.
+    """
+    if dof is None and not (masses or lengths or params):
+        raise click.UsageError("give --dof N (or arm parameters that fix N)")
+    if masses or lengths or params or gravity:
+        dof = arm_from_options(dof, masses, lengths, gravity, params).dof
+    result = analyze(dof, form=form, add_cost=add_cost, mul_cost=mul_cost, control_law=control_law)
+    title = f"opcount analyze: {dof}R planar arm, form '{form}', cost = {add_cost}*adds + {mul_cost}*mults"
+    emit(result.table(), result.to_dict(), fmt, output, result.summary(), result.notes, title)

@@ -1,0 +1,85 @@
+"""Rendering of result tables: rich on a terminal, or Markdown, CSV, JSON to stdout or a file."""
+
+from __future__ import annotations
+
+import io
+import math
+import sys
+from pathlib import Path
+from typing import Mapping
+
+import click
+import pandas as pd
+from rich.console import Console
+from rich.table import Table
+
+from ..export import to_csv, to_json, to_markdown, write_atomic
+
+__all__ = ["emit", "note", "track"]
+
+
+def note(text: str) -> None:
+    """A one-line remark on stderr (never mixed into exported data)."""
+    click.echo(f"note: {text}", err=True)
+
+
+def _cell(value) -> str:
+    if isinstance(value, float):
+        return f"{value:.4g}" if math.isfinite(value) else str(value)
+    return str(value)
+
+
+def _rich(frame: pd.DataFrame, summary: Mapping | None, title: str, console: Console) -> None:
+    table = Table(title=title, title_justify="left")
+    for col in frame.columns:
+        table.add_column(str(col), justify="left" if frame[col].dtype == object and col in ("joint", "form") else "right")
+    for record in frame.itertuples(index=False):
+        table.add_row(*(_cell(v) for v in record))
+    console.print(table)
+    if summary:
+        extra = Table(show_header=False, box=None)
+        extra.add_column(style="bold")
+        extra.add_column(justify="right")
+        for key, value in summary.items():
+            extra.add_row(key, _cell(value))
+        console.print(extra)
+
+
+def emit(frame: pd.DataFrame, document: Mapping, fmt: str, output: Path | None,
+         summary: Mapping | None = None, notes=(), title: str = "") -> None:
+    """Print or write one result in format `fmt`; notes always go to stderr too."""
+    for text in notes:
+        note(text)
+    if fmt == "json":
+        text = to_json(document)
+    elif fmt == "csv":
+        text = to_csv(frame, summary, notes)
+    elif fmt == "markdown":
+        text = to_markdown(frame, summary, notes)
+    else:
+        console = Console(record=output is not None, file=None if output is None else io.StringIO(),
+                          width=None if output is None else 200)
+        _rich(frame, summary, title, console)
+        if output is None:
+            return
+        text = console.export_text()
+    if output is None:
+        sys.stdout.write(text)
+    else:
+        write_atomic(output, text)
+
+
+def track(iterable, total: int, description: str):
+    """Yield from `iterable` with a rich progress bar on a terminal; silent when stderr is piped."""
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
+
+    console = Console(stderr=True)
+    if not console.is_terminal:
+        yield from iterable
+        return
+    with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
+                  TimeRemainingColumn(), console=console, transient=True) as bar:
+        task = bar.add_task(description, total=total)
+        for item in iterable:
+            yield item
+            bar.advance(task)

@@ -1,0 +1,99 @@
+"""Table exports (Markdown, CSV, JSON) and atomic file writing.
+
+Markdown and CSV both read one DataFrame; JSON documents are built from exact
+Python numbers so integers beyond 2**64 survive.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import math
+import os
+import tempfile
+from pathlib import Path
+from typing import Mapping
+
+import pandas as pd
+
+from .errors import InvalidInputError
+
+__all__ = ["FORMATS", "to_markdown", "to_csv", "to_json", "write_atomic", "check_writable"]
+
+FORMATS = ("table", "markdown", "csv", "json")
+
+
+def _clean(value):
+    """JSON cannot hold NaN or infinity: they become null."""
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, dict):
+        return {k: _clean(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_clean(v) for v in value]
+    if hasattr(value, "item") and not isinstance(value, (list, dict)):
+        return _clean(value.item())
+    return value
+
+
+def to_json(document: Mapping) -> str:
+    return json.dumps(_clean(dict(document)), indent=2) + "\n"
+
+
+def _fmt(value) -> str:
+    if isinstance(value, float):
+        return f"{value:.4g}" if math.isfinite(value) else str(value)
+    return str(value)
+
+
+def to_markdown(frame: pd.DataFrame, summary: Mapping | None = None, notes=()) -> str:
+    """A GitHub Markdown table, then the summary as a two-column table."""
+    text = frame.map(_fmt).to_markdown(index=False, disable_numparse=True) + "\n"
+    if summary:
+        rows = pd.DataFrame({"quantity": list(summary), "value": [_fmt(v) for v in summary.values()]})
+        text += "\n" + rows.to_markdown(index=False, disable_numparse=True) + "\n"
+    for note in notes:
+        text += f"\n> note: {note}\n"
+    return text
+
+
+def to_csv(frame: pd.DataFrame, summary: Mapping | None = None, notes=()) -> str:
+    """CSV of `frame`; the summary and notes lead as ``# key: value`` comment lines
+    (``pandas.read_csv(path, comment="#")`` reads the table back)."""
+    buf = io.StringIO()
+    for key, value in (summary or {}).items():
+        buf.write(f"# {key}: {value}\n")
+    for note in notes:
+        buf.write(f"# note: {note}\n")
+    frame.to_csv(buf, index=False)
+    return buf.getvalue()
+
+
+def check_writable(path: str | Path) -> Path:
+    """Fail early, before any work, if `path` cannot be written."""
+    path = Path(path)
+    parent = path.parent if str(path.parent) else Path(".")
+    if path.is_dir():
+        raise InvalidInputError(f"cannot write {path}: it is a directory")
+    if not parent.is_dir():
+        raise InvalidInputError(f"cannot write {path}: folder {parent} does not exist")
+    if not os.access(parent, os.W_OK) or (path.exists() and not os.access(path, os.W_OK)):
+        raise InvalidInputError(f"cannot write {path}: permission denied")
+    return path
+
+
+def write_atomic(path: str | Path, data: str | bytes) -> Path:
+    """Write via a temporary file in the same folder and rename: never a partial file."""
+    path = check_writable(path)
+    mode = "wb" if isinstance(data, bytes) else "w"
+    fd, tmp = tempfile.mkstemp(dir=path.parent or ".", prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, mode, **({} if mode == "wb" else {"encoding": "utf-8"})) as fh:
+            fh.write(data)
+        os.chmod(tmp, 0o644)
+        os.replace(tmp, path)
+    except OSError as exc:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise InvalidInputError(f"cannot write {path}: {exc.strerror or exc}") from None
+    return path

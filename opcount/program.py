@@ -1,0 +1,104 @@
+"""A straight-line program of named quantities.
+
+Each `Quantity` is one small SymPy expression of inputs and earlier quantities,
+tagged with the link it belongs to. Inlining a quantity (substituting every
+operand by its own expression, recursively) gives the full expression tree a
+paper would print; nothing here needs to build that tree, but `inline` can for
+small programs.
+"""
+
+from __future__ import annotations
+
+from collections import Counter
+from dataclasses import dataclass, field
+from functools import cached_property
+from typing import Iterable, Mapping
+
+import sympy as sp
+
+__all__ = ["Quantity", "Program"]
+
+
+@dataclass(frozen=True)
+class Quantity:
+    """One named intermediate value: ``symbol = expr``."""
+
+    symbol: sp.Symbol
+    expr: sp.Expr
+    link: int
+    description: str = ""
+
+    @property
+    def name(self) -> str:
+        return self.symbol.name
+
+    @cached_property
+    def operands(self) -> Counter:
+        """How often each symbol occurs as a leaf of `expr` (its tree multiplicity)."""
+        return Counter(node for node in sp.preorder_traversal(self.expr) if node.is_Symbol)
+
+
+@dataclass(frozen=True)
+class Program:
+    """Quantities in evaluation order plus the symbols that are the joint torques.
+
+    Attributes
+    ----------
+    dof : int
+    variant : str
+        ``"correct"`` Newton-Euler or the paper's ``"paper"`` moment balance.
+    inputs : tuple of Symbol
+        Everything a quantity may use that is not itself a quantity.
+    quantities : tuple of Quantity
+        Topologically ordered: every operand is an input or an earlier quantity.
+    outputs : tuple of Symbol
+        ``outputs[i-1]`` is tau_i.
+    """
+
+    dof: int
+    variant: str
+    inputs: tuple[sp.Symbol, ...]
+    quantities: tuple[Quantity, ...]
+    outputs: tuple[sp.Symbol, ...]
+    trig_inputs: frozenset = field(default_factory=frozenset)
+
+    @cached_property
+    def by_symbol(self) -> Mapping[sp.Symbol, Quantity]:
+        return {qty.symbol: qty for qty in self.quantities}
+
+    @cached_property
+    def by_name(self) -> Mapping[str, Quantity]:
+        return {qty.name: qty for qty in self.quantities}
+
+    def __getitem__(self, name: str) -> Quantity:
+        return self.by_name[name]
+
+    def ancestors(self, roots: Iterable[sp.Symbol]) -> list[Quantity]:
+        """The quantities `roots` depend on (roots included), in evaluation order."""
+        needed: set[sp.Symbol] = set()
+        stack = [r for r in roots if r in self.by_symbol]
+        while stack:
+            sym = stack.pop()
+            if sym in needed:
+                continue
+            needed.add(sym)
+            stack.extend(s for s in self.by_symbol[sym].operands if s in self.by_symbol)
+        return [qty for qty in self.quantities if qty.symbol in needed]
+
+    def input_leaves(self, roots: Iterable[sp.Symbol]) -> set[sp.Symbol]:
+        """Inputs used by `roots` and their ancestors."""
+        roots = list(roots)
+        leaves = {r for r in roots if r not in self.by_symbol}
+        for qty in self.ancestors(roots):
+            leaves.update(s for s in qty.operands if s not in self.by_symbol)
+        return leaves
+
+    def inline(self, expr: sp.Expr) -> sp.Expr:
+        """Substitute quantities by their expressions until only inputs remain.
+
+        Exponential in N for the torques: meant for small arms (printing, tests).
+        """
+        memo: dict[sp.Symbol, sp.Expr] = {}
+        for qty in self.quantities:
+            memo[qty.symbol] = qty.expr.xreplace(memo)
+        return sp.sympify(expr).xreplace(memo)

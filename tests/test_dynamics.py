@@ -1,0 +1,75 @@
+"""The derived program's torques against Pinocchio's rnea (an oracle no one here wrote)."""
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from opcount import PlanarArm
+from opcount.evaluate import control_torques
+from oracles import rnea
+
+
+@st.composite
+def arms_and_states(draw, min_dof=1, max_dof=12):
+    n = draw(st.integers(min_dof, max_dof))
+    pos = st.floats(0.1, 20.0)
+    masses = draw(st.lists(pos, min_size=n, max_size=n))
+    lengths = draw(st.lists(st.floats(0.1, 3.0), min_size=n, max_size=n))
+    g = draw(st.floats(0.0, 20.0))
+    vec = lambda lim: draw(st.lists(st.floats(-lim, lim), min_size=n, max_size=n))  # noqa: E731
+    return PlanarArm(masses, lengths, g), vec(np.pi), vec(3.0), vec(5.0)
+
+
+def close(a, b, rel=1e-9):
+    scale = max(1.0, float(np.max(np.abs(b))))
+    return np.allclose(a, b, rtol=0, atol=rel * scale)
+
+
+@settings(max_examples=60, deadline=None)
+@given(arms_and_states())
+def test_tree_matches_pinocchio(case):
+    arm, q, qd, qdd = case
+    expected = rnea(arm.masses, arm.lengths, arm.gravity, q, qd, qdd)
+    for form in ("tree", "cse", "central"):
+        assert close(arm.inverse_dynamics(q, qd, qdd, form=form), expected)
+
+
+@settings(max_examples=30, deadline=None)
+@given(arms_and_states(min_dof=3, max_dof=10))
+def test_paper_form_is_wrong_for_n_at_least_3(case):
+    arm, q, qd, qdd = case
+    expected = rnea(arm.masses, arm.lengths, arm.gravity, q, qd, qdd)
+    paper = arm.inverse_dynamics(q, qd, qdd, form="paper")
+    # The last two joints carry no force from beyond i+1: there the paper is right.
+    assert close(paper[-2:], expected[-2:])
+
+
+@pytest.mark.parametrize("dof", range(3, 9))
+def test_paper_form_joint1_differs_by_the_missing_weight(dof):
+    # Static arm held straight out: the paper's joint 1 misses the weight of links 3..N.
+    arm = PlanarArm([1.0] * dof, [1.0] * dof, 9.81)
+    zero = np.zeros(dof)
+    expected = rnea(arm.masses, arm.lengths, arm.gravity, zero, zero, zero)
+    paper = arm.inverse_dynamics(zero, zero, zero, form="paper")
+    assert close(arm.inverse_dynamics(zero, zero, zero), expected)
+    assert abs(paper[0] - expected[0]) > 0.1 * abs(expected[0])
+
+
+def test_paper_form_exact_for_two_links():
+    arm = PlanarArm([3.0, 2.0], [1.0, 0.5], 9.81)
+    q, qd, qdd = [0.3, -0.7], [1.0, 2.0], [0.5, -1.5]
+    assert close(arm.inverse_dynamics(q, qd, qdd, form="paper"), rnea(arm.masses, arm.lengths, 9.81, q, qd, qdd))
+
+
+@settings(max_examples=30, deadline=None)
+@given(arms_and_states(), st.data())
+def test_control_law_is_rnea_of_commanded_acceleration(case, data):
+    arm, q, qd, qdd_des = case
+    n = arm.dof
+    vec = lambda lo, hi: np.array(data.draw(st.lists(st.floats(lo, hi), min_size=n, max_size=n)))  # noqa: E731
+    q_des, qd_des, kp, kv = vec(-3, 3), vec(-3, 3), vec(0, 100), vec(0, 20)
+    u = np.array(qdd_des) + kv * (qd_des - np.array(qd)) + kp * (q_des - np.array(q))
+    expected = rnea(arm.masses, arm.lengths, arm.gravity, q, qd, u)
+    got = control_torques(arm, q, qd, q_des, qd_des, qdd_des, kp, kv, form="tree")
+    assert close(got, expected)
