@@ -5,6 +5,7 @@ from __future__ import annotations
 import click
 
 from ..analysis import analyze
+from ..terms import repeated_terms
 from .options import arm_from_options, arm_options, cost_options, dof_option, form_option, output_options
 from .render import emit
 
@@ -16,9 +17,13 @@ __all__ = ["command"]
 @form_option()
 @cost_options
 @click.option("--control-law", is_flag=True, help="Count the control law of Eq. 4, not the dynamics alone.")
+@click.option("--terms", is_flag=True,
+              help="Report the repeated subexpressions per joint (the paper's Table 3) instead of costs.")
+@click.option("--latex", is_flag=True, help="With --terms: print the terms as LaTeX.")
 @arm_options
 @output_options
-def command(dof, form, add_cost, mul_cost, control_law, masses, lengths, gravity, params, fmt, output):
+def command(dof, form, add_cost, mul_cost, control_law, terms, latex, masses, lengths, gravity, params,
+            fmt, output):
     """Count additions and multiplications per joint controller (the paper's Table 1).
 
     Counts are symbolic: --masses/--lengths/--params only fix N and are validated.
@@ -27,6 +32,11 @@ def command(dof, form, add_cost, mul_cost, control_law, masses, lengths, gravity
         raise click.UsageError("give --dof N (or arm parameters that fix N)")
     if masses or lengths or params or gravity:
         dof = arm_from_options(dof, masses, lengths, gravity, params).dof
+    if terms:
+        report = repeated_terms(dof, form)
+        title = f"opcount analyze --terms: {dof}R planar arm, repeated terms of form '{report.form}'"
+        emit(report.to_pandas(latex), report.to_dict(), fmt, output, None, report.notes, title)
+        return
     result = analyze(dof, form=form, add_cost=add_cost, mul_cost=mul_cost, control_law=control_law)
     title = f"opcount analyze: {dof}R planar arm, form '{form}', cost = {add_cost}*adds + {mul_cost}*mults"
     emit(result.table(), result.to_dict(), fmt, output, result.summary(), result.notes, title)
