@@ -104,7 +104,7 @@ def count_ops(expr: sp.Expr) -> OpCount:
 
 
 def _own(qty: Quantity) -> OpCount:
-    return count_ops(qty.expr)
+    return qty.own_ops
 
 
 def tree_counts(program: Program, free: Iterable[sp.Symbol] = ()) -> dict[sp.Symbol, OpCount]:
@@ -126,10 +126,13 @@ def tree_counts(program: Program, free: Iterable[sp.Symbol] = ()) -> dict[sp.Sym
 
 def dag_count(quantities: Iterable[Quantity]) -> OpCount:
     """Each quantity computed once: the sum of their own operations."""
-    total = ZERO
+    adds = mults = divs = 0
     for qty in quantities:
-        total = total + _own(qty)
-    return total
+        own = qty.own_ops
+        adds += own.adds
+        mults += own.mults
+        divs += own.divs
+    return OpCount(adds, mults, divs)
 
 
 def occurrences(program: Program, root: sp.Symbol) -> Mapping[sp.Symbol, int]:

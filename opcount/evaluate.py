@@ -30,7 +30,7 @@ class _Printer(PythonCodePrinter):
         return super()._print_Pow(expr, rational)
 
 
-@lru_cache(maxsize=64)
+@lru_cache(maxsize=256)
 def compile_program(program: Program) -> Callable:
     """Python function of the program.
 

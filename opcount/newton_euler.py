@@ -117,7 +117,7 @@ class _Builder:
         return sym
 
 
-@lru_cache(maxsize=64)
+@lru_cache(maxsize=1024)
 def derive_program(dof: int, variant: str = "correct", control_law: bool = False) -> Program:
     """Newton-Euler program of the planar `dof`-R arm.
 

@@ -33,6 +33,13 @@ class Quantity:
         return self.symbol.name
 
     @cached_property
+    def own_ops(self):
+        """Operations of `expr` itself, operands not inlined (see `opcount.counting`)."""
+        from .counting import count_ops
+
+        return count_ops(self.expr)
+
+    @cached_property
     def operands(self) -> Counter:
         """How often each symbol occurs as a leaf of `expr` (its tree multiplicity)."""
         return Counter(node for node in sp.preorder_traversal(self.expr) if node.is_Symbol)
@@ -73,24 +80,50 @@ class Program:
     def __getitem__(self, name: str) -> Quantity:
         return self.by_name[name]
 
+    @cached_property
+    def _index(self) -> Mapping[sp.Symbol, int]:
+        return {qty.symbol: k for k, qty in enumerate(self.quantities)}
+
+    @cached_property
+    def _deps(self) -> tuple[tuple[int, ...], ...]:
+        """Per quantity, the indices of the quantities it uses directly."""
+        index = self._index
+        return tuple(tuple(index[s] for s in qty.operands if s in index) for qty in self.quantities)
+
+    @cached_property
+    def _leaves(self) -> tuple[frozenset, ...]:
+        """Per quantity, the inputs it uses directly."""
+        return tuple(frozenset(s for s in qty.operands if s not in self.by_symbol) for qty in self.quantities)
+
+    @cached_property
+    def _ancestor_masks(self) -> tuple[int, ...]:
+        """Bit k of entry j is set when quantity k is quantity j or one of its ancestors."""
+        masks: list[int] = []
+        for k, deps in enumerate(self._deps):
+            mask = 1 << k
+            for d in deps:
+                mask |= masks[d]
+            masks.append(mask)
+        return tuple(masks)
+
+    def _ancestor_indices(self, roots: Iterable[sp.Symbol]) -> list[int]:
+        mask = 0
+        for r in roots:
+            k = self._index.get(r)
+            if k is not None:
+                mask |= self._ancestor_masks[k]
+        return [k for k, bit in enumerate(reversed(bin(mask)[2:])) if bit == "1"]
+
     def ancestors(self, roots: Iterable[sp.Symbol]) -> list[Quantity]:
         """The quantities `roots` depend on (roots included), in evaluation order."""
-        needed: set[sp.Symbol] = set()
-        stack = [r for r in roots if r in self.by_symbol]
-        while stack:
-            sym = stack.pop()
-            if sym in needed:
-                continue
-            needed.add(sym)
-            stack.extend(s for s in self.by_symbol[sym].operands if s in self.by_symbol)
-        return [qty for qty in self.quantities if qty.symbol in needed]
+        return [self.quantities[k] for k in self._ancestor_indices(roots)]
 
     def input_leaves(self, roots: Iterable[sp.Symbol]) -> set[sp.Symbol]:
         """Inputs used by `roots` and their ancestors."""
         roots = list(roots)
         leaves = {r for r in roots if r not in self.by_symbol}
-        for qty in self.ancestors(roots):
-            leaves.update(s for s in qty.operands if s not in self.by_symbol)
+        for k in self._ancestor_indices(roots):
+            leaves |= self._leaves[k]
         return leaves
 
     def inline(self, expr: sp.Expr) -> sp.Expr:

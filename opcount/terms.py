@@ -1,4 +1,7 @@
-"""Repeated-term report: the quantities that occur more than once in a joint's inlined torque.
+"""Repeated-term report: the quantities that occur more than once in the inlined torques.
+
+A term is listed when its occurrences over all joints' trees add up to two or more
+(the paper's Table 3 lists l3 omega3^2 with counts 1, 1, 0).
 
 The paper's Table 3 lists six such terms for the 3R arm (link 1's tip acceleration
 components with gravity, and l_i omega_i^2, l_i alpha_i for links 2 and 3). Here every
@@ -70,7 +73,7 @@ _TABLE3 = {"a1x": 1, "a1y": 2, "cent_2": 3, "tang_2": 4, "tang_3": 5, "cent_3": 
 
 
 def repeated_terms(dof: int, form: str = "paper") -> TermsReport:
-    """Quantities occurring more than once in some joint's inlined torque under `form`.
+    """Quantities occurring more than once in the joints' inlined torques under `form`.
 
     Only quantities that cost at least one operation of their own are listed; for
     ``paper-terms`` the counts are those of the ``paper`` trees the terms were taken from.
@@ -89,7 +92,7 @@ def repeated_terms(dof: int, form: str = "paper") -> TermsReport:
         if own.arith == 0:
             continue
         counts = tuple(occ.get(qty.symbol, 0) for occ in per_joint)
-        if max(counts) < 2:
+        if sum(counts) < 2:  # computed once in all: nothing to eliminate
             continue
         small = sizes[qty.symbol].arith <= MAX_INLINED_TERM_OPS
         terms.append(RepeatedTerm(
