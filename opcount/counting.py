@@ -18,10 +18,10 @@ operand occurrences of count(operand)), never by expanding the tree.
 
 from __future__ import annotations
 
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from fractions import Fraction
 from numbers import Real
-from typing import Iterable, Mapping
 
 import sympy as sp
 
@@ -45,10 +45,10 @@ class OpCount:
     mults: int = 0
     divs: int = 0
 
-    def __add__(self, other: "OpCount") -> "OpCount":
+    def __add__(self, other: OpCount) -> OpCount:
         return OpCount(self.adds + other.adds, self.mults + other.mults, self.divs + other.divs)
 
-    def __mul__(self, k: int) -> "OpCount":
+    def __mul__(self, k: int) -> OpCount:
         return OpCount(self.adds * k, self.mults * k, self.divs * k)
 
     __rmul__ = __mul__

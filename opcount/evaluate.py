@@ -8,8 +8,8 @@ Pinocchio come from exactly the expressions that are counted.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from functools import lru_cache
-from typing import Callable
 
 import numpy as np
 from sympy.printing.pycode import PythonCodePrinter

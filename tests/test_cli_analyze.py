@@ -53,7 +53,8 @@ def test_huge_counts_in_json_are_exact(run):
     [["--dof", "0"], ["--dof", "-2"], ["--dof", "2.5"], ["--dof", "abc"], ["--dof", "100000"],
      ["--masses", "1,-2,3"], ["--masses", "1,nan,3"], ["--params", "missing.toml"],
      ["--dof", "3", "--add-cost", "-1"], ["--dof", "3", "--mul-cost", "x"],
-     ["--dof", "2", "--masses", "1,2,3"], ["--dof", "3", "--output", "no/such/dir/out.json"], ["--dof", "3", "--output", "."]],
+     ["--dof", "2", "--masses", "1,2,3"], ["--dof", "3", "--output", "no/such/dir/out.json"],
+     ["--dof", "3", "--output", "."]],
 )
 def test_bad_input_one_line_exit_2(run, args):
     res = run("analyze", *args)

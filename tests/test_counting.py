@@ -2,11 +2,11 @@
 
 import pytest
 import sympy as sp
+from oracles import naive_count
 
 from opcount import analyze
 from opcount.counting import count_ops, occurrences, tree_counts
 from opcount.newton_euler import derive_program
-from oracles import naive_count
 
 
 @pytest.mark.parametrize("dof", [1, 2, 3, 4])

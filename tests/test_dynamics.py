@@ -4,10 +4,10 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from oracles import rnea
 
 from opcount import PlanarArm
 from opcount.evaluate import control_torques
-from oracles import rnea
 
 
 @st.composite

@@ -8,6 +8,7 @@ import pandas as pd
 import pytest
 import sympy as sp
 from click.testing import CliRunner
+from oracles import rnea
 
 from opcount import PlanarArm, analyze
 from opcount.cli import cli
@@ -16,7 +17,6 @@ from opcount.evaluate import compile_program
 from opcount.newton_euler import derive_program
 from opcount.program import Program
 from opcount.terms import repeated_terms
-from oracles import rnea
 
 
 def test_table3_terms_and_counts_from_the_report():

@@ -5,8 +5,8 @@ from __future__ import annotations
 import io
 import math
 import sys
+from collections.abc import Mapping
 from pathlib import Path
-from typing import Mapping
 
 import click
 import pandas as pd
@@ -34,7 +34,8 @@ def _cell(value) -> str:
 def _rich(frame: pd.DataFrame, summary: Mapping | None, title: str, console: Console) -> None:
     table = Table(title=title, title_justify="left")
     for col in frame.columns:
-        table.add_column(str(col), justify="left" if frame[col].dtype == object and col in ("joint", "form") else "right")
+        text_column = col in ("joint", "form", "term", "expression", "quantity")
+        table.add_column(str(col), justify="left" if text_column else "right")
     for record in frame.itertuples(index=False):
         table.add_row(*(_cell(v) for v in record))
     console.print(table)
