@@ -1,0 +1,47 @@
+"""`opcount generate`: per-joint C controllers, a central controller and their messages."""
+
+from __future__ import annotations
+
+import click
+
+from ..codegen import check_generated_form, generate, write_generated
+from ..errors import InvalidInputError
+from ..forms import FORMS
+from .options import arm_from_options, arm_options, cost_options, dof_option, form_option
+from .render import emit, note, track
+
+__all__ = ["command"]
+
+
+@click.command("generate")
+@dof_option(required=False)
+@click.option("--out", "out", type=str, required=True, help="Folder to write (created; must be empty or new).")
+@form_option(default="cse", choices=FORMS)
+@arm_options
+@click.option("--bake-params", is_flag=True,
+              help="Fold the numeric masses, lengths and g into the code as constants.")
+@click.option("--force", is_flag=True, help="Overwrite the generated files in an existing, non-empty folder.")
+@cost_options
+def command(dof, out, form, masses, lengths, gravity, params, bake_params, force, add_cost, mul_cost):
+    """Write C99 controllers: joint_<i>.c per joint (Eq. 4), central.c, messages, header, Makefile.
+
+    Forms: 'cse' (correct dynamics, each quantity once) or 'paper' (the paper's balance,
+    wrong for N >= 3). The header comment of every file states its operation counts.
+    """
+    if dof is None and not (masses or lengths or params):
+        raise click.UsageError("give --dof N (or arm parameters that fix N)")
+    arm = arm_from_options(dof, masses, lengths, gravity, params)
+    if bake_params and not (masses or lengths or params or gravity):
+        note(f"baking the default arm: masses {list(arm.masses)}, lengths {list(arm.lengths)}, g {arm.gravity}")
+    try:
+        check_generated_form(form)
+    except InvalidInputError as exc:
+        raise click.BadParameter(str(exc), param_hint="'--form'") from None
+    code = generate(
+        arm.dof, form=form, arm=arm, bake_params=bake_params, add_cost=add_cost, mul_cost=mul_cost,
+        progress=lambda items, total: track(items, total, "generating joint controllers"),
+    )
+    path = write_generated(code, out, force=force)
+    frame = code.to_pandas()[["function", "adds", "mults", "trig", "cost", "control_adds", "control_mults"]]
+    title = f"opcount generate: {code.dof}R planar arm, form '{form}', {len(code.files)} files in {path}"
+    emit(frame, code.to_dict(), "table", None, notes=code.notes, title=title)

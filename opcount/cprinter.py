@@ -1,0 +1,103 @@
+"""C99 printing of the derived quantities, for the generated controllers.
+
+`ArmCPrinter` is SymPy's `C99CodePrinter` with the arm's input symbols mapped to
+the C API (as PyDy's printer maps ``q1`` to ``q[0]``)::
+
+    q1, qd1, q_des1, qd_des1, qdd_des1  ->  in->q[0], in->qd[0], ...   (struct inputs)
+    q1, qd1, qdd1                       ->  q[0], qd[0], qdd[0]         (array inputs)
+    m1, l1, g                           ->  p->m[0], p->l[0], p->g
+    kp1, kv1                            ->  k->kp[0], k->kv[0]
+    s1, c1                              ->  s1, c1  (locals set once by sin/cos)
+
+Named quantities (``a2x``, ``omega_2``) print as themselves: they are the C
+locals of the generated function. Printing never changes the operation count:
+``x**k`` prints as ``x*x*...*x`` (k - 1 multiplications, never ``pow``), numbers
+print as double literals (one factor, as `opcount.counting` charges them), and
+a power of a compound base, which would have to repeat the base, is refused.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+
+import sympy as sp
+from sympy.printing.c import C99CodePrinter
+
+from .newton_euler import ArmSymbols
+
+__all__ = ["ArmCPrinter", "INPUT_STYLES", "c_double"]
+
+#: How the state reaches the function: an ``opc_inputs *in`` (control) or arrays (inverse dynamics).
+INPUT_STYLES = ("struct", "arrays")
+
+
+def c_double(value: sp.Expr | float) -> str:
+    """A finite number as a C double literal that reads back to the same double."""
+    x = float(value)
+    if x != x or x in (float("inf"), float("-inf")):
+        raise ValueError(f"constant {value} does not fit a C double")
+    text = repr(x)
+    return text if any(ch in text for ch in ".en") else text + ".0"
+
+
+class ArmCPrinter(C99CodePrinter):
+    """C99 printer for the arm program of `dof` joints.
+
+    Parameters
+    ----------
+    dof : int
+        Number of joints; fixes which symbols are inputs.
+    inputs : {"struct", "arrays"}
+        ``"struct"`` reads q, qd and the set-points from ``in->``; ``"arrays"``
+        reads ``q[k]``, ``qd[k]``, ``qdd[k]`` (the inverse-dynamics signature).
+    """
+
+    def __init__(self, dof: int, inputs: str = "struct", settings: Mapping | None = None) -> None:
+        super().__init__(dict(settings or {}))
+        if inputs not in INPUT_STYLES:
+            raise ValueError(f"inputs must be one of {INPUT_STYLES}, got {inputs!r}")
+        S = ArmSymbols(dof)
+        names: dict[sp.Symbol, str] = {S.g: "p->g"}
+        state = "in->" if inputs == "struct" else ""
+        for k in range(dof):
+            names[S.m[k]] = f"p->m[{k}]"
+            names[S.l[k]] = f"p->l[{k}]"
+            names[S.kp[k]] = f"k->kp[{k}]"
+            names[S.kv[k]] = f"k->kv[{k}]"
+            names[S.q[k]] = f"{state}q[{k}]"
+            names[S.qd[k]] = f"{state}qd[{k}]"
+            names[S.qdd[k]] = f"qdd[{k}]"
+            for stem in ("q_des", "qd_des", "qdd_des"):
+                names[getattr(S, stem)[k]] = f"in->{stem}[{k}]"
+        self._names = names
+
+    def _print_Symbol(self, expr: sp.Symbol) -> str:
+        return self._names.get(expr, expr.name)
+
+    def _as_ordered_terms(self, expr, order=None):
+        # Readability only: "p1x - cent_1" rather than "-cent_1 + p1x" (same count).
+        terms = super()._as_ordered_terms(expr, order=order)
+        return sorted(terms, key=lambda term: term.could_extract_minus_sign())
+
+    def _print_Pow(self, expr: sp.Pow) -> str:
+        base, exp = expr.args
+        if not (exp.is_Integer and exp > 0):
+            raise ValueError(f"cannot print {expr}: only positive integer powers are emitted")
+        if not base.is_Symbol:
+            # (a + b)*(a + b) would evaluate the base twice and break the count.
+            raise ValueError(f"cannot print {expr}: power of a compound base")
+        return "*".join([self._print(base)] * int(exp))
+
+    def _print_Float(self, expr: sp.Float) -> str:
+        return c_double(expr)
+
+    def _print_Rational(self, expr: sp.Rational) -> str:
+        # 1.0/3.0 would be a division the count does not charge: fold to one literal.
+        return c_double(expr)
+
+    def _print_Integer(self, expr: sp.Integer) -> str:
+        return c_double(expr)
+
+    def statement(self, name: str, expr: sp.Expr) -> str:
+        """``const double name = expr;``"""
+        return f"const double {name} = {self.doprint(expr)};"

@@ -1,0 +1,435 @@
+"""Generated C controllers: compiled by the system compiler, checked against Pinocchio's rnea,
+their operators counted by a real C parser, the CLI's file handling."""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+from functools import cache
+
+import numpy as np
+import pytest
+from ccheck import c_operation_counts, driver_source, header_counts
+from click.testing import CliRunner
+from oracles import rnea
+
+from opcount import PlanarArm
+from opcount.cbuild import CompiledArm, CompilerNotFound, ControlInputs, Gains, load_folder, load_generated
+from opcount.cli import cli
+from opcount.codegen import bake_program, generate, write_generated
+from opcount.counting import OpCount, dag_count
+from opcount.errors import InvalidInputError, OpcountError
+from opcount.forms import controller_counts, form_program
+
+pytestmark = pytest.mark.skipif(shutil.which("cc") is None, reason="needs a C compiler")
+
+DOFS = (1, 2, 3, 5, 8, 12)
+STRICT = ["cc", "-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-pedantic"]
+
+
+@cache
+def code(dof: int, form: str = "cse"):
+    return generate(dof, form=form)
+
+
+@cache
+def compiled(dof: int, form: str = "cse") -> CompiledArm:
+    return load_generated(code(dof, form))
+
+
+def random_case(rng, n):
+    arm = PlanarArm(rng.uniform(0.1, 20.0, n), rng.uniform(0.1, 3.0, n), rng.uniform(0.0, 20.0))
+    gains = Gains(rng.uniform(0.0, 200.0, n), rng.uniform(0.0, 40.0, n))
+    inputs = ControlInputs(rng.uniform(-np.pi, np.pi, n), rng.uniform(-3, 3, n), rng.uniform(-np.pi, np.pi, n),
+                           rng.uniform(-3, 3, n), rng.uniform(-5, 5, n))
+    return arm, gains, inputs
+
+
+def commanded(gains, x):
+    """u = qdd_des + kv (qd_des - qd) + kp (q_des - q), written out here from Eq. 4."""
+    g = {k: np.asarray(v, float) for k, v in vars(gains).items()}
+    x = {k: np.asarray(v, float) for k, v in vars(x).items()}
+    return x["qdd_des"] + g["kv"] * (x["qd_des"] - x["qd"]) + g["kp"] * (x["q_des"] - x["q"])
+
+
+def close(a, b, rel=1e-9):
+    scale = max(1.0, float(np.max(np.abs(b))))
+    return np.allclose(a, b, rtol=0, atol=rel * scale)
+
+
+# --- numbers: compiled C against Pinocchio -------------------------------------------------------
+
+
+@pytest.mark.parametrize("dof", DOFS)
+def test_compiled_matches_pinocchio(dof):
+    lib = compiled(dof)
+    assert lib.dof == dof
+    rng = np.random.default_rng(1000 + dof)
+    for _ in range(6):
+        arm, gains, x = random_case(rng, dof)
+        qdd = rng.uniform(-5, 5, dof)
+        assert close(lib.inverse_dynamics(arm, x.q, x.qd, qdd), rnea(arm.masses, arm.lengths, arm.gravity,
+                                                                      x.q, x.qd, qdd))
+        expected = rnea(arm.masses, arm.lengths, arm.gravity, x.q, x.qd, commanded(gains, x))
+        assert close(lib.central_control(arm, gains, x), expected)
+        for i in range(1, dof + 1):
+            assert close(lib.joint_control(i, arm, gains, x), expected[i - 1:i])
+
+
+@pytest.mark.parametrize("dof", (3, 5, 8))
+def test_paper_form_joint_1_is_wrong(dof):
+    # Arm held straight out, at rest, no gains: tau_1 must carry the weight of every link.
+    lib = compiled(dof, "paper")
+    arm = PlanarArm([1.0] * dof, [1.0] * dof, 9.81)
+    zero = np.zeros(dof)
+    x = ControlInputs(zero, zero, zero, zero, zero)
+    expected = rnea(arm.masses, arm.lengths, arm.gravity, zero, zero, zero)
+    tau_1 = lib.joint_control(1, arm, Gains(zero, zero), x)
+    assert abs(tau_1 - expected[0]) > 0.1 * abs(expected[0])
+    # The last two joints carry nothing from beyond i+1: there the paper's balance is exact.
+    assert close(lib.joint_controls(arm, Gains(zero, zero), x)[-2:], expected[-2:])
+    # Its central controller and inverse dynamics are the correct ones.
+    assert close(lib.central_control(arm, Gains(zero, zero), x), expected)
+
+
+def test_paper_form_exact_for_two_links():
+    lib = compiled(2, "paper")
+    rng = np.random.default_rng(7)
+    arm, gains, x = random_case(rng, 2)
+    expected = rnea(arm.masses, arm.lengths, arm.gravity, x.q, x.qd, commanded(gains, x))
+    assert close(lib.joint_controls(arm, gains, x), expected)
+
+
+def test_cbuild_rejects_wrong_lengths_and_joints():
+    lib = compiled(3)
+    arm, gains, x = random_case(np.random.default_rng(0), 3)
+    with pytest.raises(ValueError, match="3 entries"):
+        lib.inverse_dynamics(arm, [0.0, 0.0], [0.0] * 3, [0.0] * 3)
+    with pytest.raises(ValueError, match="joint must be"):
+        lib.joint_control(4, arm, gains, x)
+
+
+def test_compiler_not_found_is_an_opcount_error(tmp_path):
+    write_generated(code(1), tmp_path / "out")
+    with pytest.raises(CompilerNotFound, match="not found") as info:
+        load_folder(tmp_path / "out", cc="no-such-compiler-opcount")
+    assert isinstance(info.value, OpcountError)
+
+
+def test_load_folder_builds_what_generate_wrote(tmp_path):
+    result = CliRunner().invoke(cli, ["generate", "--dof", "2", "--out", str(tmp_path / "c")])
+    assert result.exit_code == 0, result.output
+    lib = load_folder(tmp_path / "c")
+    arm, gains, x = random_case(np.random.default_rng(3), 2)
+    expected = rnea(arm.masses, arm.lengths, arm.gravity, x.q, x.qd, commanded(gains, x))
+    assert close(lib.joint_controls(arm, gains, x), expected)
+
+
+# --- counts: a C parser against the header comments and the analyzer ----------------------------
+
+
+def _check_counts(gen, tmp_path, expected_joint, expected_central, expected_id):
+    folder = write_generated(gen, tmp_path / "src")
+    for i in range(1, gen.dof + 1):
+        path = folder / f"joint_{i}.c"
+        parsed = c_operation_counts(path, tmp_path)[f"opc_joint_{i}_control"]
+        header = header_counts(path.read_text())[None]
+        assert parsed["other_ops"] == {}
+        assert set(parsed["calls"]) <= {"sin", "cos"}
+        trig = sum(parsed["calls"].values())
+        ops = OpCount(parsed["adds"], parsed["mults"], parsed["divs"])
+        assert ops == OpCount(header["adds"], header["mults"], header["divs"]) == expected_joint[i - 1].ops
+        assert trig == header["trig"] == expected_joint[i - 1].trig
+    parsed = c_operation_counts(folder / "central.c", tmp_path)
+    header = header_counts((folder / "central.c").read_text())
+    for name, expected in (("opc_central_control", expected_central), ("opc_inverse_dynamics", expected_id)):
+        ops = OpCount(parsed[name]["adds"], parsed[name]["mults"], parsed[name]["divs"])
+        assert ops == OpCount(header[name]["adds"], header[name]["mults"], header[name]["divs"]) == expected.ops
+        assert sum(parsed[name]["calls"].values()) == header[name]["trig"] == expected.trig
+    assert all(not f["adds"] and not f["mults"] for f in c_operation_counts(folder / "messages.c", tmp_path).values())
+    return folder
+
+
+@pytest.mark.parametrize("dof", (1, 3, 6))
+def test_c_operators_equal_header_and_analyzer_cse(dof, tmp_path):
+    _check_counts(code(dof), tmp_path, controller_counts(dof, "cse", control_law=True),
+                  controller_counts(dof, "central", control_law=True)[0],
+                  controller_counts(dof, "central", control_law=False)[0])
+
+
+def test_c_operators_3r_paper_values(tmp_path):
+    # The analyzer's documented 3R numbers (README): cse joint costs 163/125/79 without the control
+    # law, central 163; the control law adds 4 adds + 2 mults per u_j, i.e. 12 + 4*6 = 36 per joint.
+    folder = _check_counts(code(3), tmp_path, controller_counts(3, "cse", control_law=True),
+                           controller_counts(3, "central", control_law=True)[0],
+                           controller_counts(3, "central", control_law=False)[0])
+    costs = [code(3).count(str(i)).cost for i in (1, 2, 3)]
+    assert costs == [163 + 36, 125 + 36, 79 + 36]
+    assert code(3).count("inverse_dynamics").cost == 163
+    assert "control law (u_1..u_3): adds 12, mults 6" in (folder / "joint_2.c").read_text()
+
+
+@pytest.mark.parametrize("dof", (3, 5))
+def test_c_operators_paper_form(dof, tmp_path):
+    # The C executes the DAG of the paper's program; the header also states the paper's tree count.
+    prog = form_program(dof, "paper", control_law=True)
+    dag = [type(c)(c.label, dag_count(prog.ancestors([prog.outputs[int(c.label) - 1]])), c.trig)
+           for c in controller_counts(dof, "paper", control_law=True)]
+    folder = _check_counts(code(dof, "paper"), tmp_path, dag,
+                           controller_counts(dof, "central", control_law=True)[0],
+                           controller_counts(dof, "central", control_law=False)[0])
+    tree = controller_counts(dof, "paper", control_law=True)[0].ops
+    assert f"adds {tree.adds}, mults {tree.mults}" in (folder / "joint_1.c").read_text()
+
+
+def test_3r_is_readable(tmp_path):
+    folder = write_generated(code(3), tmp_path / "src")
+    text = (folder / "joint_1.c").read_text()
+    assert "    const double omega_2 = in->qd[0] + in->qd[1];" in text
+    assert "    const double a2x = p2x - cent_2;" in text
+    assert "    const double cent_2 = p->l[1]*omega_2*omega_2;" in text
+    assert "pow(" not in text
+    # One local per named quantity (plus the sines and cosines), in evaluation order.
+    parsed = c_operation_counts(folder / "joint_1.c", tmp_path)["opc_joint_1_control"]
+    prog = form_program(3, "cse", control_law=True)
+    names = [q.name for q in prog.ancestors([prog.outputs[0]])]
+    assert parsed["locals"] == ["s1", "c1", "s2", "c2", "s3", "c3", *names]
+
+
+# --- baked parameters ----------------------------------------------------------------------------
+
+
+def test_baked_unit_arm_without_gravity_is_the_control_law(tmp_path):
+    # One link, m = l = 1, g = 0: tau = m l^2 u = u, so only u_1 (4 adds, 2 mults) is left.
+    arm = PlanarArm([1.0], [1.0], 0.0)
+    gen = generate(1, arm=arm, bake_params=True)
+    c = gen.count("1")
+    assert (c.ops, c.control, c.trig) == (OpCount(4, 2), OpCount(4, 2), 0)
+    folder = write_generated(gen, tmp_path / "src")
+    parsed = c_operation_counts(folder / "joint_1.c", tmp_path)["opc_joint_1_control"]
+    assert (parsed["adds"], parsed["mults"], parsed["calls"]) == (4, 2, {})
+
+
+@pytest.mark.parametrize("dof", (3, 5))
+def test_baked_matches_pinocchio_and_ignores_params(dof, tmp_path):
+    rng = np.random.default_rng(50 + dof)
+    arm, _, _ = random_case(rng, dof)
+    gen = generate(dof, arm=arm, bake_params=True)
+    lib = load_generated(gen)
+    other = PlanarArm([1.0] * dof, [1.0] * dof, 1.0)  # passed, must not be read
+    for _ in range(4):
+        _, gains, x = random_case(rng, dof)
+        qdd = rng.uniform(-5, 5, dof)
+        expected = rnea(arm.masses, arm.lengths, arm.gravity, x.q, x.qd, commanded(gains, x))
+        assert close(lib.joint_controls(other, gains, x), expected)
+        assert close(lib.central_control(other, gains, x), expected)
+        assert close(lib.inverse_dynamics(other, x.q, x.qd, qdd),
+                     rnea(arm.masses, arm.lengths, arm.gravity, x.q, x.qd, qdd))
+    # The header counts are those of the reduced program, and the C does exactly that.
+    baked = bake_program(form_program(dof, "cse", True), arm)
+    joints = [type(c)(c.label, dag_count(baked.ancestors([baked.outputs[int(c.label) - 1]])), c.trig)
+              for c in controller_counts(dof, "cse", control_law=True)]
+    central = bake_program(form_program(dof, "central", True), arm)
+    inverse = bake_program(form_program(dof, "central", False), arm)
+    cc = controller_counts(dof, "central", True)[0]
+    ic = controller_counts(dof, "central", False)[0]
+    _check_counts(gen, tmp_path, joints, type(cc)("central", dag_count(central.quantities), cc.trig),
+                  type(ic)("central", dag_count(inverse.quantities), ic.trig))
+    assert "(void)p;" in (tmp_path / "src" / "joint_1.c").read_text()
+
+
+def test_baking_folds_unit_parameters():
+    # With m_i = l_i = 1 every multiplication by a parameter disappears.
+    arm = PlanarArm([1.0] * 3, [1.0] * 3, 9.81)
+    gen = generate(3, arm=arm, bake_params=True)
+    symbolic = controller_counts(3, "cse", control_law=True)[0].ops
+    assert gen.count("1").ops.adds == symbolic.adds
+    assert gen.count("1").ops.mults < symbolic.mults
+    assert gen.count("1").reference == symbolic
+
+
+# --- compiler hygiene ----------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("dof,form", [(1, "cse"), (4, "cse"), (4, "paper")])
+def test_strict_flags_and_sanitizers(dof, form, tmp_path):
+    folder = write_generated(code(dof, form), tmp_path / "src")
+    (folder / "driver.c").write_text(driver_source(dof))
+    exe = tmp_path / "driver"
+    sources = sorted(str(p) for p in folder.glob("*.c"))
+    build = subprocess.run([*STRICT, "-O1", "-g", "-fsanitize=address,undefined", "-fno-sanitize-recover=all",
+                            "-I", str(folder), *sources, "-o", str(exe), "-lm"], capture_output=True, text=True)
+    assert build.returncode == 0 and build.stderr == "", build.stderr
+    rng = np.random.default_rng(dof)
+    arm, gains, x = random_case(rng, dof)
+    qdd = rng.uniform(-5, 5, dof)
+    numbers = [*arm.masses, *arm.lengths, *gains.kp, *gains.kv, *x.q, *x.qd, *x.q_des, *x.qd_des,
+               *x.qdd_des, *qdd, arm.gravity]
+    run = subprocess.run([str(exe)], input=" ".join(repr(float(v)) for v in numbers), capture_output=True,
+                         text=True, timeout=60)
+    assert run.returncode == 0 and run.stderr == "", run.stderr
+    out = np.array([float(v) for v in run.stdout.split()])
+    expected = rnea(arm.masses, arm.lengths, arm.gravity, x.q, x.qd, commanded(gains, x))
+    assert close(out[:dof], rnea(arm.masses, arm.lengths, arm.gravity, x.q, x.qd, qdd))
+    assert close(out[dof:2 * dof], expected)
+    if form == "cse":
+        assert close(out[2 * dof:], expected)
+
+
+@pytest.mark.skipif(shutil.which("make") is None, reason="needs make")
+def test_makefile_builds_static_library(tmp_path):
+    folder = write_generated(code(3), tmp_path / "src")
+    done = subprocess.run(["make", "-s", "CFLAGS=" + " ".join(STRICT[1:])], cwd=folder, capture_output=True,
+                          text=True)
+    assert done.returncode == 0, done.stderr
+    assert (folder / "libopcount_arm.a").is_file()
+
+
+# --- neighbour messages --------------------------------------------------------------------------
+
+
+def _chain(lib: CompiledArm, n: int, own_at, cycles: int):
+    """Run the message exchange of K_1..K_n for `cycles` cycles; return each K_i's opc_inputs per cycle."""
+    ffi, c = lib.ffi, lib.lib
+    up = {i: ffi.new(f"opc_msg_{i}_to_{i + 1} *") for i in range(1, n)}      # K_i -> K_{i+1}
+    down = {i: ffi.new(f"opc_msg_{i + 1}_to_{i} *") for i in range(1, n)}    # K_{i+1} -> K_i
+    history = []
+    for t in range(cycles):
+        own = {i: ffi.new("opc_joint_data *", own_at(i, t)) for i in range(1, n + 1)}
+        seen, new_up, new_down = {}, {}, {}
+        for i in range(1, n + 1):
+            recv = ([up[i - 1]] if i > 1 else []) + ([down[i]] if i < n else [])
+            seen[i] = ffi.new("opc_inputs *")
+            getattr(c, f"opc_joint_{i}_inputs")(own[i], *recv, seen[i])
+            if n > 1:
+                relay = recv if 1 < i < n else []
+                out = []
+                if i > 1:
+                    new_down[i - 1] = ffi.new(f"opc_msg_{i}_to_{i - 1} *")
+                    out.append(new_down[i - 1])
+                if i < n:
+                    new_up[i] = ffi.new(f"opc_msg_{i}_to_{i + 1} *")
+                    out.append(new_up[i])
+                getattr(c, f"opc_joint_{i}_send")(own[i], *relay, *out)
+        up, down = new_up, new_down
+        history.append(seen)
+    return history
+
+
+@pytest.mark.parametrize("dof", (1, 3, 5))
+def test_messages_arrive_after_one_cycle_per_hop(dof):
+    # Joint j's reading at cycle t is 1000 j + t; K_i must see it |i - j| cycles late (Fig. 5 relaying).
+    lib = compiled(dof)
+    fields = ("q", "qd", "q_des", "qd_des", "qdd_des")
+    stamp = lambda j, t: {f: 1000.0 * j + t + 0.1 * k for k, f in enumerate(fields)}  # noqa: E731
+    history = _chain(lib, dof, stamp, cycles=2 * dof + 1)
+    for t, seen in enumerate(history):
+        for i in range(1, dof + 1):
+            for j in range(1, dof + 1):
+                lag = abs(i - j)
+                want = stamp(j, t - lag) if t >= lag else {f: 0.0 for f in fields}
+                assert {f: getattr(seen[i], f)[j - 1] for f in fields} == want, (t, i, j)
+
+
+def test_controllers_on_relayed_data_match_pinocchio():
+    dof = 5
+    lib = compiled(dof)
+    rng = np.random.default_rng(11)
+    arm, gains, x = random_case(rng, dof)
+    data = lambda j, t: {f: float(getattr(x, f)[j - 1]) for f in vars(x)}  # noqa: E731
+    seen = _chain(lib, dof, data, cycles=dof)[-1]  # N - 1 cycles fill the chain
+    expected = rnea(arm.masses, arm.lengths, arm.gravity, x.q, x.qd, commanded(gains, x))
+    p, k = lib._params(arm), lib._gains(gains)
+    got = [getattr(lib.lib, f"opc_joint_{i}_control")(p, k, seen[i]) for i in range(1, dof + 1)]
+    assert close(np.array(got), expected)
+
+
+# --- CLI and file handling -----------------------------------------------------------------------
+
+
+def test_cli_writes_files_and_refuses_non_empty_folder(tmp_path):
+    runner = CliRunner()
+    out = tmp_path / "arm"
+    result = runner.invoke(cli, ["generate", "--dof", "3", "--out", str(out)])
+    assert result.exit_code == 0, result.output
+    names = {"opcount_arm.h", "joint_1.c", "joint_2.c", "joint_3.c", "central.c", "messages.h", "messages.c",
+             "Makefile", "README.md"}
+    assert {p.name for p in out.iterdir()} == names
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["arm"]  # no temporary left behind
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
+    result = runner.invoke(cli, ["generate", "--dof", "2", "--out", str(out)])
+    assert result.exit_code == 2
+    assert "not empty" in result.output and "Traceback" not in result.output
+    assert {p.name: p.read_bytes() for p in out.iterdir()} == before
+    # --force replaces the generated files, drops stale joints of the earlier run, keeps the user's.
+    (out / "notes.txt").write_text("mine")
+    result = runner.invoke(cli, ["generate", "--dof", "2", "--out", str(out), "--force"])
+    assert result.exit_code == 0, result.output
+    assert not (out / "joint_3.c").exists() and (out / "notes.txt").read_text() == "mine"
+    assert "#define OPC_DOF 2" in (out / "opcount_arm.h").read_text()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["arm"]
+
+
+def test_cli_fills_an_existing_empty_folder(tmp_path):
+    (tmp_path / "empty").mkdir()
+    result = CliRunner().invoke(cli, ["generate", "--dof", "1", "--out", str(tmp_path / "empty")])
+    assert result.exit_code == 0, result.output
+    assert (tmp_path / "empty" / "joint_1.c").is_file()
+
+
+@pytest.mark.parametrize("args,message", [
+    (["--dof", "0"], "between 1 and"),
+    (["--dof", "3", "--form", "tree"], "not generated"),
+    (["--dof", "3", "--form", "central"], "always generated"),
+    (["--dof", "2", "--masses", "1,-1", "--lengths", "1,1"], "positive"),
+    (["--dof", "3", "--masses", "1,1", "--lengths", "1,1"], "--dof is 3"),
+    (["--dof", "3", "--params", "missing.toml"], "not found"),
+])
+def test_cli_bad_input_is_one_line_exit_2(args, message, tmp_path):
+    out = tmp_path / "x"
+    result = CliRunner().invoke(cli, ["generate", *args, "--out", str(out)])
+    assert result.exit_code == 2
+    assert message in result.output and "Traceback" not in result.output
+    assert len(result.output.strip().splitlines()) == 1
+    assert not out.exists()
+
+
+def test_cli_out_in_missing_folder_is_refused(tmp_path):
+    result = CliRunner().invoke(cli, ["generate", "--dof", "1", "--out", str(tmp_path / "no" / "x")])
+    assert result.exit_code == 2 and "does not exist" in result.output
+    assert not (tmp_path / "no").exists()
+
+
+def test_cli_bake_params_from_toml(tmp_path):
+    params = tmp_path / "arm.toml"
+    params.write_text("masses = [2.0, 3.0]\nlengths = [0.5, 0.25]\ngravity = 9.81\n")
+    out = tmp_path / "baked"
+    result = CliRunner().invoke(cli, ["generate", "--params", str(params), "--bake-params", "--out", str(out)])
+    assert result.exit_code == 0, result.output
+    text = (out / "joint_1.c").read_text()
+    assert "p->m[" not in text and "(void)p;" in text
+    lib = load_folder(out)
+    arm = PlanarArm([2.0, 3.0], [0.5, 0.25], 9.81)
+    _, gains, x = random_case(np.random.default_rng(5), 2)
+    assert close(lib.joint_controls(arm, gains, x),
+                 rnea(arm.masses, arm.lengths, arm.gravity, x.q, x.qd, commanded(gains, x)))
+
+
+def test_core_refuses_bake_without_numbers_and_wrong_dof():
+    with pytest.raises(InvalidInputError, match="needs the arm"):
+        generate(3, bake_params=True)
+    with pytest.raises(InvalidInputError, match="2 links"):
+        generate(3, arm=PlanarArm([1.0, 1.0], [1.0, 1.0]))
+
+
+def test_generated_code_result_object():
+    gen = code(3)
+    frame = gen.to_pandas()
+    assert list(frame["label"]) == ["1", "2", "3", "central", "inverse_dynamics"]
+    doc = gen.to_dict()
+    assert doc["dof"] == 3 and doc["form"] == "cse" and not doc["baked"]
+    assert "joint_3.c" in doc["files"]
+    with pytest.raises(TypeError):
+        gen.files["x.c"] = ""  # read-only mapping
+    assert os.sep not in "".join(gen.files)  # flat file set, nothing outside DIR
