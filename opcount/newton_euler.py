@@ -222,4 +222,5 @@ def paper_terms(program: Program) -> frozenset:
     names = ["a1x", "a1y"]
     for i in range(2, program.dof + 1):
         names += [f"cent_{i}", f"tang_{i}"]
-    return frozenset(program[name].symbol for name in names)
+    # A term no torque uses was pruned (a1x for N = 1): nothing to take as free.
+    return frozenset(program[name].symbol for name in names if name in program.by_name)

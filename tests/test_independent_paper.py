@@ -25,7 +25,7 @@ import numpy as np
 import pytest
 import sympy as sp
 from click.testing import CliRunner
-from hypothesis import assume, given, settings
+from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from opcount import PlanarArm
@@ -419,15 +419,11 @@ def check_eta_definition(doc, n, form, add_cost, mul_cost):
     mul_cost=st.integers(1, 20),
 )
 def test_eta_d_definition(analyze_json, n, form, add_cost, mul_cost):
-    # (1, "paper-terms") crashes; it is checked on its own below, as a known failure.
-    assume((n, form) != (1, "paper-terms"))
     check_eta_definition(analyze_json(n, form, str(add_cost), str(mul_cost)), n, form, add_cost, mul_cost)
 
 
-@pytest.mark.xfail(strict=True, raises=KeyError,
-                   reason="opcount bug: `analyze --dof 1 --form paper-terms` raises KeyError('a1x') "
-                          "(traceback, exit 1) instead of a result or one-line error")
 def test_paper_terms_single_link():
+    # Was a KeyError('a1x') traceback: a1x is pruned for N = 1 (no torque uses it).
     res = CliRunner().invoke(cli, ["analyze", "--dof", "1", "--form", "paper-terms", "--format", "json"],
                              catch_exceptions=False)
     assert res.exit_code == 0, res.output
