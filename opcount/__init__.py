@@ -17,6 +17,7 @@ from .counting import OpCount
 from .errors import InvalidInputError, OpcountError
 from .forms import FORMS
 from .newton_euler import derive_program
+from .sweep import SweepResult, parse_dof_range, sweep
 
 __all__ = [
     "AnalysisResult",
@@ -30,6 +31,24 @@ __all__ = [
     "InvalidInputError",
     "FORMS",
     "derive_program",
+    "SweepResult",
+    "sweep",
+    "parse_dof_range",
+    "FitComparison",
+    "ModelFit",
+    "fit_models",
+    "fit_sweep",
 ]
+
+_COSTFIT = ("FitComparison", "ModelFit", "fit_models", "fit_sweep")
+
+
+def __getattr__(name: str):
+    # opcount.costfit needs scipy (about a second to import): load it on first use only.
+    if name in _COSTFIT:
+        from . import costfit
+
+        return getattr(costfit, name)
+    raise AttributeError(f"module 'opcount' has no attribute {name!r}")
 
 __version__ = "0.1.0"
