@@ -323,10 +323,15 @@ class FitComparison:
 
     @property
     def best(self) -> str | None:
-        """The model with the smallest geometric-mean held-out miss factor (None without a held-out set)."""
+        """The model with the smallest geometric-mean held-out miss factor (None without a held-out set);
+        ties go to the smaller mean relative error."""
         if not self.holdout_dofs:
             return None
-        return min(self.models, key=lambda m: self.holdout_errors(m.name)["geo_mean_miss"]).name
+        def key(m: ModelFit) -> tuple[float, float]:  # ties (e.g. both infinite) go to the mean relative error
+            e = self.holdout_errors(m.name)
+            return e["geo_mean_miss"], e["mean_rel_error"]
+
+        return min(self.models, key=key).name
 
     @property
     def notes(self) -> tuple[str, ...]:
