@@ -32,10 +32,11 @@ machine code. The tree's count stays available from ``opcount analyze --form tre
 
 With ``bake_params`` the arm's masses, lengths and g become exact rationals folded
 into each quantity (numeric quantities, e.g. p1x when g = 0, propagate into their
-users), the reduced program is counted with `count_ops` (a numeric factor other
-than +-1 is a multiplication) and those counts go in the headers. In the named
-program m_i and l_i mostly meet in different quantities (F_iy = m_i a_iy, then
-n_i = ... + l_i F_iy), so baking saves loads far more often than multiplications.
+users), then, per controller, a quantity ``x = number * y`` with a single use is folded
+into that use when this saves operations (`fold_scaled`: F_3y = m_3 a_3y feeding
+only n_3 = l_3 F_3y gives n_3 = (m_3 l_3) a_3y, one constant). The reduced
+quantities are counted with `count_ops` (a numeric factor other than +-1 is a
+multiplication) and those counts go in the headers, next to the symbolic ones.
 """
 
 from __future__ import annotations
@@ -44,6 +45,7 @@ import os
 import re
 import shutil
 import tempfile
+from collections import Counter
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from importlib import resources
@@ -56,7 +58,7 @@ import sympy as sp
 
 from . import __version__
 from .arm import PlanarArm, check_dof
-from .counting import OpCount, dag_count
+from .counting import OpCount, count_ops, dag_count
 from .cprinter import ArmCPrinter
 from .errors import InvalidInputError
 from .forms import FORM_NOTES, controller_counts, form_program
@@ -70,6 +72,7 @@ __all__ = [
     "GeneratedCode",
     "check_generated_form",
     "bake_program",
+    "fold_scaled",
     "generate",
     "write_generated",
 ]
@@ -223,6 +226,38 @@ def bake_program(program: Program, arm: PlanarArm) -> Program:
     )
 
 
+def fold_scaled(quantities: Sequence[Quantity], keep: Iterable[sp.Symbol]) -> list[Quantity]:
+    """Fold ``x = number * y`` into the only quantity that uses x, where that saves operations.
+
+    After baking, F_3y = 10*a_3y feeding only n_3 = 5*F_3y becomes n_3 = 50*a_3y:
+    m_3 l_3 is one constant. Whether x has a single use depends on the controller
+    (joint 3 uses F_3y once, joint 2 twice), so this runs per controller, on the
+    quantities it evaluates. Quantities in `keep` (the torques) stay.
+    """
+    qs = list(quantities)
+    keep = set(keep)
+    while True:
+        uses: Counter = Counter()
+        user: dict[sp.Symbol, int] = {}
+        for k, qty in enumerate(qs):
+            for sym, times in qty.operands.items():
+                uses[sym] += times
+                user[sym] = k
+        for k, qty in enumerate(qs):
+            coeff, _ = qty.expr.as_coeff_Mul()
+            if qty.symbol in keep or uses[qty.symbol] != 1 or not qty.expr.is_Mul or abs(coeff) == 1:
+                continue
+            target = qs[user[qty.symbol]]
+            folded = target.expr.xreplace({qty.symbol: qty.expr})
+            if count_ops(folded).arith < count_ops(target.expr).arith + count_ops(qty.expr).arith:
+                note = f"{target.description} ({qty.name} folded in)"
+                qs[user[qty.symbol]] = Quantity(target.symbol, folded, target.link, note)
+                del qs[k]
+                break
+        else:
+            return qs
+
+
 # --- statements -----------------------------------------------------------------------------------
 
 
@@ -234,10 +269,11 @@ def _is_control(qty: Quantity) -> bool:
 class _Emitter:
     """Prints quantities once per program (the same statement recurs in many joints)."""
 
-    def __init__(self, program: Program, inputs: str) -> None:
+    def __init__(self, program: Program, inputs: str, fold: bool = False) -> None:
         self.program = program
+        self.fold = fold
         self.printer = ArmCPrinter(program.dof, inputs)
-        self._memo: dict[sp.Symbol, dict] = {}
+        self._memo: dict[tuple[sp.Symbol, sp.Expr], dict] = {}
         S = ArmSymbols(program.dof)
         self._trig = [(S.s[k], "sin", k) for k in range(program.dof)] + [
             (S.c[k], "cos", k) for k in range(program.dof)
@@ -255,17 +291,23 @@ class _Emitter:
             self._args = {"p": {S.g, *S.m, *S.l}, "q": angles, "qd": set(S.qd), "qdd": set(S.qdd)}
 
     def line(self, qty: Quantity) -> dict:
-        if qty.symbol not in self._memo:
-            self._memo[qty.symbol] = {
+        key = (qty.symbol, qty.expr)
+        if key not in self._memo:
+            self._memo[key] = {
                 "code": self.printer.statement(qty.name, qty.expr),
                 "comment": qty.description,
                 "link": qty.link,
             }
-        return self._memo[qty.symbol]
+        return self._memo[key]
 
     def body(self, roots: Sequence[sp.Symbol]) -> dict:
         quantities = self.program.ancestors(roots)
-        leaves = self.program.input_leaves(roots)
+        if self.fold:
+            quantities = fold_scaled(quantities, roots)
+        names = {q.symbol for q in quantities}
+        leaves = {r for r in roots if r not in names}
+        for qty in quantities:
+            leaves.update(sym for sym in qty.operands if sym not in names)
         trig = [
             f"const double {sym.name} = {fn}({self._state}q[{k}]);"
             for sym, fn, k in sorted(self._trig, key=lambda t: (t[2], t[1] != "sin"))
@@ -365,7 +407,7 @@ def generate(
     central_ref = controller_counts(dof, "central", control_law=True)[0]
     id_ref = controller_counts(dof, "central", control_law=False)[0]
 
-    emit = _Emitter(joints_prog, "struct")
+    emit = _Emitter(joints_prog, "struct", fold=baked is not None)
     joints, counts = [], []
     taus = enumerate(joints_prog.outputs, start=1)
     for i, tau in progress(taus, dof) if progress else taus:
@@ -383,9 +425,9 @@ def generate(
         joints.append({"index": i, "body": body, "count": fc, "ret": _return_value(emit, tau),
                        "ref": ref, "ref_cost": _cost(ref.ops, add_cost, mul_cost)})
 
-    central_emit = _Emitter(central_prog, "struct")
+    central_emit = _Emitter(central_prog, "struct", fold=baked is not None)
     central_body = central_emit.body(central_prog.outputs)
-    id_emit = _Emitter(id_prog, "arrays")
+    id_emit = _Emitter(id_prog, "arrays", fold=baked is not None)
     id_body = id_emit.body(id_prog.outputs)
     if baked is None:
         assert central_body["ops"] == central_ref.ops and id_body["ops"] == id_ref.ops

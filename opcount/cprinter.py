@@ -88,6 +88,12 @@ class ArmCPrinter(C99CodePrinter):
             raise ValueError(f"cannot print {expr}: power of a compound base")
         return "*".join([self._print(base)] * int(exp))
 
+    def doprint(self, expr, assign_to=None):
+        # Non-integer rationals (baked parameters) print as plain double factors, "9.81*c1".
+        expr = sp.sympify(expr)
+        numbers = {r: sp.Float(float(r)) for r in expr.atoms(sp.Rational) if not r.is_Integer}
+        return super().doprint(expr.xreplace(numbers) if numbers else expr, assign_to)
+
     def _print_Float(self, expr: sp.Float) -> str:
         return c_double(expr)
 

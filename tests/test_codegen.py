@@ -17,7 +17,7 @@ from oracles import rnea
 from opcount import PlanarArm
 from opcount.cbuild import CompiledArm, CompilerNotFound, ControlInputs, Gains, load_folder, load_generated
 from opcount.cli import cli
-from opcount.codegen import bake_program, generate, write_generated
+from opcount.codegen import bake_program, fold_scaled, generate, write_generated
 from opcount.counting import OpCount, dag_count
 from opcount.errors import InvalidInputError, OpcountError
 from opcount.forms import controller_counts, form_program
@@ -228,15 +228,32 @@ def test_baked_matches_pinocchio_and_ignores_params(dof, tmp_path):
                      rnea(arm.masses, arm.lengths, arm.gravity, x.q, x.qd, qdd))
     # The header counts are those of the reduced program, and the C does exactly that.
     baked = bake_program(form_program(dof, "cse", True), arm)
-    joints = [type(c)(c.label, dag_count(baked.ancestors([baked.outputs[int(c.label) - 1]])), c.trig)
-              for c in controller_counts(dof, "cse", control_law=True)]
+    joints = []
+    for c in controller_counts(dof, "cse", control_law=True):
+        tau = baked.outputs[int(c.label) - 1]
+        joints.append(type(c)(c.label, dag_count(fold_scaled(baked.ancestors([tau]), [tau])), c.trig))
     central = bake_program(form_program(dof, "central", True), arm)
     inverse = bake_program(form_program(dof, "central", False), arm)
     cc = controller_counts(dof, "central", True)[0]
     ic = controller_counts(dof, "central", False)[0]
-    _check_counts(gen, tmp_path, joints, type(cc)("central", dag_count(central.quantities), cc.trig),
-                  type(ic)("central", dag_count(inverse.quantities), ic.trig))
+    _check_counts(
+        gen, tmp_path, joints,
+        type(cc)("central", dag_count(fold_scaled(central.quantities, central.outputs)), cc.trig),
+        type(ic)("central", dag_count(fold_scaled(inverse.quantities, inverse.outputs)), ic.trig),
+    )
+    # Never more work than the symbolic controller.
+    for c, ref in zip(gen.counts, [*controller_counts(dof, "cse", True), cc, ic]):
+        assert c.ops.adds <= ref.ops.adds and c.ops.mults <= ref.ops.mults
     assert "(void)p;" in (tmp_path / "src" / "joint_1.c").read_text()
+
+
+def test_baking_makes_m_l_one_constant():
+    # One link: tau_1 = l1*F1y, F1y = m1*a1y, a1y = g*c1 + l1*u1. Symbolically 5 adds, 6 mults
+    # (u_1: 4 adds, 2 mults); baked, m1*l1 is one constant: n_1 = 50*a1y, so 5 adds, 5 mults.
+    gen = generate(1, arm=PlanarArm([10.0], [5.0], 9.81), bake_params=True)
+    assert gen.count("1").reference == OpCount(5, 6)
+    assert gen.count("1").ops == OpCount(5, 5)
+    assert "const double n_1 = 50.0*a1y;" in gen.files["joint_1.c"]
 
 
 def test_baking_folds_unit_parameters():
