@@ -14,6 +14,7 @@ Prints:
 from __future__ import annotations
 
 import argparse
+import resource
 import shutil
 import subprocess
 import sys
@@ -34,12 +35,16 @@ def eq3(n: np.ndarray) -> np.ndarray:
     return sum(a * n.astype(float) ** k for k, a in EQ3.items())
 
 
-def cold_cli_seconds(max_dof: int) -> float:
+def cold_cli_seconds(max_dof: int) -> tuple[float, float]:
+    """(wall, CPU) seconds of the CLI sweep in a fresh process; CPU time is what a busy machine does not inflate."""
     exe = shutil.which("opcount") or str(Path(sys.executable).with_name("opcount"))
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
     start = time.perf_counter()
     subprocess.run([exe, "sweep", "--dof", f"2..{max_dof}", "--form", "all", "--format", "csv"],
                    check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    return time.perf_counter() - start
+    wall = time.perf_counter() - start
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return wall, (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
 
 
 def main() -> None:
@@ -48,8 +53,8 @@ def main() -> None:
     args = parser.parse_args()
 
     print(f"== timing: sweep N = 2..{args.max_dof}, forms {', '.join(FORMS)}")
-    cold = cold_cli_seconds(args.max_dof)
-    print(f"cold CLI (fresh process, includes imports and derivations): {cold:.2f} s")
+    wall, cpu = cold_cli_seconds(args.max_dof)
+    print(f"cold CLI (fresh process, includes imports and derivations): {wall:.2f} s wall, {cpu:.2f} s CPU")
     start = time.perf_counter()
     sweep(f"2..{args.max_dof}", "all")
     first = time.perf_counter() - start
