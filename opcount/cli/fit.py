@@ -24,7 +24,7 @@ __all__ = ["command"]
 
 
 @click.command("fit")
-@dof_range_option(default="2..6")
+@dof_range_option(default="2..6", what="N to fit on")
 @fit_options(holdout_default="7..12")
 @forms_option
 @cost_options

@@ -35,10 +35,10 @@ def _range(ctx, param, value):
         raise click.BadParameter(str(exc), param=param) from None
 
 
-def dof_range_option(default: str | None = None):
+def dof_range_option(default: str | None = None, what: str = "N to sweep"):
     return click.option("--dof", "-n", "dofs", type=str, callback=_range, required=default is None,
                         default=default, show_default=default is not None,
-                        help="N to sweep: 2..6, 2,4,8, 2..4,8 or 5.")
+                        help=f"{what}: 2..6, 2,4,8, 2..4,8 or 5.")
 
 
 def forms_option(f):
