@@ -10,8 +10,8 @@ arm stretched out along x (the paper states only "a sinusoidal trajectory" for e
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Sequence
 
 import numpy as np
 

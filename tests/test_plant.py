@@ -6,11 +6,11 @@ import pinocchio as pin
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from oracles import pinocchio_arm
 from scipy.integrate import solve_ivp
 
 from opcount import PlanarArm, default_arm
 from opcount.plant import make_plant
-from oracles import pinocchio_arm
 
 
 @st.composite

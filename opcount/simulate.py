@@ -1,0 +1,558 @@
+"""Closed-loop simulation of the controllers in discrete time (the paper's section 5, Eqs. 7-8).
+
+Each controller samples the arm's state at t_k = k T_s, computes its torques, and they
+are applied from t_k + T_d until the next torque arrives (zero-order hold). Before the first
+torque arrives the torque computed from the initial state is held, as if the controller had
+been running. T_d defaults to the controller's cost (`controllers.controller_cost`) times
+``time_per_unit`` and T_s to T_d; both can be given. T_d > T_s is allowed (a pipelined
+controller: several computations in flight).
+
+The plant (`plant.ArmPlant`) is integrated by fixed-step RK4 between events (sampling
+instants and torque switches), with steps of at most ``plant_step`` (default 0.1 ms); the
+state after every step is kept. Tracking error e = q_des - q; per joint, RMS error is
+sqrt((1/T) integral e^2 dt) by the trapezoid rule over those steps, and max error max |e|.
+
+A run whose state stops being finite, or whose error exceeds ``divergence_limit`` (rad) at a
+sample, is stopped and reported as diverged, with when and why; it gets no error figures.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from collections.abc import Callable, Iterable, Sequence
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+import pandas as pd
+
+from .arm import PlanarArm
+from .controllers import (
+    ACCOUNTINGS,
+    CONTROLLERS,
+    controller_cost,
+    default_pid_gains,
+    make_controller,
+)
+from .errors import InvalidInputError
+from .plant import make_plant
+from .trajectory import SinusoidalTrajectory, default_trajectory, per_joint
+
+__all__ = [
+    "DEFAULT_KP",
+    "DEFAULT_TIME_PER_UNIT",
+    "DEFAULT_PLANT_STEP",
+    "DEFAULT_INITIAL_ERROR",
+    "DEFAULT_DURATION",
+    "DEFAULT_DIVERGENCE_LIMIT",
+    "Scenario",
+    "Timing",
+    "ControllerRun",
+    "SimulationResult",
+    "default_scenario",
+    "simulate",
+    "critically_damped_error",
+    "SweepResult",
+    "sweep_time_per_unit",
+]
+
+DEFAULT_KP = 100.0  # 1/s^2: w = 10 rad/s
+DEFAULT_TIME_PER_UNIT = 1e-6  # s per cost unit (one addition)
+DEFAULT_PLANT_STEP = 1e-4  # s
+DEFAULT_INITIAL_ERROR = 0.0  # rad
+DEFAULT_DURATION = 10.0  # s
+DEFAULT_DIVERGENCE_LIMIT = 10.0  # rad
+
+
+def critically_damped_error(t, e0, ed0, kp):
+    """The error of Eq. 5 with kv = 2 sqrt(kp): e(t) = (e0 + (ed0 + w e0) t) exp(-w t), w = sqrt(kp)."""
+    w = math.sqrt(kp)
+    t = np.asarray(t, dtype=float)
+    return (e0 + (ed0 + w * e0) * t) * np.exp(-w * t)
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """What is simulated: the arm, the desired motion, the gains, the initial error.
+
+    Parameters
+    ----------
+    arm : PlanarArm
+    trajectory : SinusoidalTrajectory
+    duration : float
+        Seconds, > 0.
+    kp, kv : sequence of float
+        Gains of the model-based law (Eq. 4), per joint, >= 0.
+    initial_error, initial_rate_error : sequence of float
+        E(0) = q_des(0) - q(0) and its rate, per joint.
+    pid_gains : (kp, kv, ki) or None
+        PID gains per joint (N m/rad, N m s/rad, N m/(rad s)); None: `default_pid_gains`.
+    """
+
+    arm: PlanarArm
+    trajectory: SinusoidalTrajectory
+    duration: float
+    kp: tuple[float, ...]
+    kv: tuple[float, ...]
+    initial_error: tuple[float, ...]
+    initial_rate_error: tuple[float, ...]
+    pid_gains: tuple[tuple[float, ...], tuple[float, ...], tuple[float, ...]] | None = None
+
+    def __post_init__(self) -> None:
+        n = self.arm.dof
+        if self.trajectory.dof != n:
+            raise InvalidInputError(f"trajectory has {self.trajectory.dof} joints, the arm {n}")
+        if not (math.isfinite(self.duration) and self.duration > 0):
+            raise InvalidInputError(f"duration must be positive, got {self.duration}")
+        for name in ("kp", "kv", "initial_error", "initial_rate_error"):
+            object.__setattr__(self, name, per_joint(name.replace("_", " "), getattr(self, name), n))
+        if any(k < 0 for k in (*self.kp, *self.kv)):
+            raise InvalidInputError("gains kp and kv must be >= 0")
+        if self.pid_gains is not None:
+            gains = tuple(per_joint(f"pid {k}", g, n) for k, g in zip(("kp", "kv", "ki"), self.pid_gains))
+            if len(gains) != 3:
+                raise InvalidInputError("pid gains: need kp, kv and ki")
+            object.__setattr__(self, "pid_gains", gains)
+
+    def initial_state(self) -> np.ndarray:
+        q_des, qd_des, _ = self.trajectory.at(0.0)
+        q = [a - e for a, e in zip(q_des, self.initial_error)]
+        qd = [a - e for a, e in zip(qd_des, self.initial_rate_error)]
+        return np.array(q + qd, dtype=float)
+
+    def resolved_pid_gains(self):
+        if self.pid_gains is not None:
+            return self.pid_gains
+        return default_pid_gains(self.arm, self.trajectory.at(0.0)[0], self.kp)
+
+
+def default_scenario(arm: PlanarArm | None = None, duration: float = DEFAULT_DURATION, kp=DEFAULT_KP,
+                     kv=None, initial_error=DEFAULT_INITIAL_ERROR, initial_rate_error=0.0,
+                     trajectory: SinusoidalTrajectory | None = None, pid_gains=None) -> Scenario:
+    """The paper's scenario: its 3R arm (unless `arm`), the default sinusoids, kp = 100 and
+    kv = 2 sqrt(kp) (critically damped error), starting on the desired trajectory."""
+    from .arm import default_arm
+
+    arm = arm or default_arm(3)
+    kp = per_joint("kp", kp, arm.dof)
+    kv = tuple(2 * math.sqrt(k) for k in kp) if kv is None else per_joint("kv", kv, arm.dof)
+    return Scenario(arm, trajectory or default_trajectory(arm.dof), duration, kp, kv,
+                    per_joint("initial error", initial_error, arm.dof),
+                    per_joint("initial rate error", initial_rate_error, arm.dof), pid_gains)
+
+
+@dataclass(frozen=True)
+class Timing:
+    """How sampling period and delay are chosen.
+
+    Parameters
+    ----------
+    accounting : {"paper", "honest"}
+        Which cost sets the delay (see `opcount.controllers`).
+    time_per_unit : float
+        Seconds per cost unit: T_d = cost x time_per_unit unless `td` is given.
+    ts, td : float or None
+        Sampling period (> 0) and delay (>= 0) for every controller; None: from the cost.
+    add_cost, mul_cost : number
+        Weights of an addition and a multiplication.
+    """
+
+    accounting: str = "paper"
+    time_per_unit: float = DEFAULT_TIME_PER_UNIT
+    ts: float | None = None
+    td: float | None = None
+    add_cost: float | int = 1
+    mul_cost: float | int = 4
+
+    def __post_init__(self) -> None:
+        if self.accounting not in ACCOUNTINGS:
+            raise InvalidInputError(f"accounting must be one of {', '.join(ACCOUNTINGS)}")
+        if not (math.isfinite(self.time_per_unit) and self.time_per_unit >= 0):
+            raise InvalidInputError(f"time per unit must be >= 0, got {self.time_per_unit}")
+        if self.ts is not None and not (math.isfinite(self.ts) and self.ts > 0):
+            raise InvalidInputError(f"sampling period T_s must be > 0, got {self.ts}")
+        if self.td is not None and not (math.isfinite(self.td) and self.td >= 0):
+            raise InvalidInputError(f"delay T_d must be >= 0, got {self.td}")
+
+    def resolve(self, controller: str, dof: int) -> tuple[float, float, float | int, str]:
+        """(T_s, T_d, cost, basis of the cost) for `controller`."""
+        c = controller_cost(controller, dof, self.accounting, self.add_cost, self.mul_cost)
+        td = c.cost * self.time_per_unit if self.td is None else self.td
+        ts = td if self.ts is None else self.ts
+        if not ts > 0:
+            raise InvalidInputError(
+                f"{controller}: sampling period T_s = T_d = {td:g} s; give --ts, or a positive time per unit"
+            )
+        return ts, td, c.cost, c.basis
+
+
+@dataclass(frozen=True)
+class ControllerRun:
+    """One controller's closed-loop run.
+
+    `times` (K,), `q`, `qd`, `tau` (K, N): the state after every plant step (row 0: t = 0)
+    and the torque applied during the step that led to it (row 0: the first held torque).
+    `diverged` is None, or why and when the run was stopped.
+    """
+
+    controller: str
+    backend: str
+    ts: float
+    td: float
+    cost: float | int
+    cost_basis: str
+    times: np.ndarray = field(repr=False)
+    q: np.ndarray = field(repr=False)
+    qd: np.ndarray = field(repr=False)
+    tau: np.ndarray = field(repr=False)
+    q_des: np.ndarray = field(repr=False)
+    diverged: str | None
+    samples: int
+    wall_time: float
+
+    @property
+    def error(self) -> np.ndarray:
+        return self.q_des - self.q
+
+    def rms_error(self) -> np.ndarray | None:
+        """Per joint sqrt(mean of e^2 over time) (trapezoid rule); None if diverged."""
+        if self.diverged:
+            return None
+        e2 = self.error ** 2
+        dt = np.diff(self.times)[:, None]
+        span = self.times[-1] - self.times[0]
+        return np.sqrt(np.sum(0.5 * (e2[1:] + e2[:-1]) * dt, axis=0) / span)
+
+    def max_error(self) -> np.ndarray | None:
+        if self.diverged:
+            return None
+        return np.max(np.abs(self.error), axis=0)
+
+    def decimated(self, step: float) -> np.ndarray:
+        """Indices of the recorded rows first at or after each multiple of `step` (exact states,
+        no interpolation), plus the last row."""
+        if step <= 0:
+            return np.arange(len(self.times))
+        bins = np.floor(self.times / step + 1e-9)
+        keep = np.flatnonzero(np.diff(bins, prepend=-1.0) > 0)
+        if keep[-1] != len(self.times) - 1:
+            keep = np.append(keep, len(self.times) - 1)
+        return keep
+
+
+@dataclass(frozen=True)
+class SimulationResult:
+    """All controllers' runs of one scenario, and how their timing was chosen."""
+
+    scenario: Scenario
+    timing: Timing
+    plant_backend: str
+    plant_step: float
+    runs: tuple[ControllerRun, ...]
+    notes: tuple[str, ...] = ()
+
+    def run(self, controller: str) -> ControllerRun:
+        for r in self.runs:
+            if r.controller == controller:
+                return r
+        raise KeyError(controller)
+
+    def rms(self, controller: str) -> float | None:
+        """RMS error over all joints (sqrt of the mean of the per-joint mean squares)."""
+        r = self.run(controller).rms_error()
+        return None if r is None else float(np.sqrt(np.mean(r ** 2)))
+
+    def to_pandas(self) -> pd.DataFrame:
+        """Metrics: one row per controller and joint, then a row ``all`` per controller (RMS over
+        all joints, largest error). T_s and T_d in ms, errors in rad. A diverged run has the text
+        "diverged" in place of its error figures (why and when: `to_dict`, the notes)."""
+        rows = []
+        for r in self.runs:
+            rms, mx = r.rms_error(), r.max_error()
+            base = dict(controller=r.controller, ts_ms=r.ts * 1e3, td_ms=r.td * 1e3, cost=r.cost)
+            status = "ok" if r.diverged is None else "diverged"
+            n = self.scenario.arm.dof
+            for j in range(n):
+                rows.append(dict(base, joint=str(j + 1),
+                                 rms_error="diverged" if rms is None else float(rms[j]),
+                                 max_error="diverged" if mx is None else float(mx[j]), status=status))
+            rows.append(dict(base, joint="all",
+                             rms_error="diverged" if rms is None else float(np.sqrt(np.mean(rms ** 2))),
+                             max_error="diverged" if mx is None else float(np.max(mx)), status=status))
+        return pd.DataFrame(rows, columns=["controller", "joint", "ts_ms", "td_ms", "cost",
+                                           "rms_error", "max_error", "status"])
+
+    def summary(self) -> dict:
+        s = self.scenario
+        laws = sorted({r.backend for r in self.runs if r.controller != "pid"})
+        return {
+            "dof": s.arm.dof, "duration": s.duration, "accounting": self.timing.accounting,
+            "time_per_unit": self.timing.time_per_unit, "add_cost": self.timing.add_cost,
+            "mul_cost": self.timing.mul_cost, "plant": f"RK4 ({self.plant_backend}), step <= {self.plant_step:g} s",
+            "controllers_run_as": ", ".join("generated C" if b == "c" else "Python" for b in laws) or "-",
+        }
+
+    def time_series(self, step: float = 1e-3) -> pd.DataFrame:
+        """Long table: controller, t, and per joint q_des, q, error, tau; rows of the recorded
+        states first at or after each multiple of `step` (0: every plant step)."""
+        frames = []
+        n = self.scenario.arm.dof
+        for r in self.runs:
+            k = r.decimated(step)
+            data = {"controller": r.controller, "t": r.times[k]}
+            for j in range(n):
+                data[f"q_des{j + 1}"] = r.q_des[k, j]
+                data[f"q{j + 1}"] = r.q[k, j]
+                data[f"error{j + 1}"] = r.q_des[k, j] - r.q[k, j]
+                data[f"tau{j + 1}"] = r.tau[k, j]
+            frames.append(pd.DataFrame(data))
+        return pd.concat(frames, ignore_index=True)
+
+    def to_dict(self) -> dict:
+        s = self.scenario
+        runs = []
+        for r in self.runs:
+            rms, mx = r.rms_error(), r.max_error()
+            runs.append({
+                "controller": r.controller, "backend": r.backend, "ts": r.ts, "td": r.td, "cost": r.cost,
+                "cost_basis": r.cost_basis, "samples": r.samples, "status": "ok" if r.diverged is None else "diverged",
+                "diverged": r.diverged,
+                "rms_error": None if rms is None else [float(v) for v in rms],
+                "max_error": None if mx is None else [float(v) for v in mx],
+                "rms_error_all": self.rms(r.controller),
+                "wall_time": r.wall_time,
+            })
+        t = s.trajectory
+        return {
+            **self.summary(),
+            "arm": {"masses": list(s.arm.masses), "lengths": list(s.arm.lengths), "gravity": s.arm.gravity},
+            "trajectory": {"amplitude": list(t.amplitude), "frequency": list(t.frequency),
+                           "phase": list(t.phase), "offset": list(t.offset)},
+            "kp": list(s.kp), "kv": list(s.kv), "initial_error": list(s.initial_error),
+            "initial_rate_error": list(s.initial_rate_error),
+            "pid_gains": [list(g) for g in s.resolved_pid_gains()],
+            "runs": runs, "notes": list(self.notes),
+        }
+
+
+def _run(controller, plant, scenario: Scenario, ts: float, td: float, h_max: float,
+         limit: float, progress) -> tuple:
+    """The event loop of one controller: returns (times, x, tau, diverged, samples)."""
+    n = scenario.arm.dof
+    duration = scenario.duration
+    eps = 1e-9 * min(ts, duration)
+    samples = max(1, math.ceil(duration / ts - 1e-9))
+    # Each period holds at most two segments (one torque switch), each of at most ceil(len/h) steps.
+    capacity = 1 + samples * (math.ceil(ts / h_max) + 3)
+    xs = np.empty((capacity, 2 * n))
+    x = scenario.initial_state()
+    xs[0] = x
+    step = plant.integrator(x, xs)
+    # Segments (first row, start time, step, steps, torque): times and torques are filled from
+    # them at the end, which keeps numpy out of the per-segment work.
+    segments: list[tuple[int, float, float, int, list]] = []
+    row = 1
+    memory = controller.initial_memory()
+    pending: deque = deque()
+    u = None
+    first = None
+    t = 0.0
+    diverged = None
+    isfinite = math.isfinite
+    ks = range(samples) if progress is None else progress(range(samples), samples)
+    k = -1
+    chunk = 2048  # desired states are computed by numpy, a chunk of samples at a time
+    for k in ks:
+        if k % chunk == 0:
+            block = [a.tolist() for a in scenario.trajectory.sample(ts * np.arange(k, min(k + chunk, samples)))]
+        tk = k * ts
+        xl = x.tolist()
+        q, qd = xl[:n], xl[n:]
+        j = k % chunk
+        q_des, qd_des, qdd_des = block[0][j], block[1][j], block[2][j]
+        if max(abs(a - b) for a, b in zip(q_des, q)) > limit:
+            diverged = f"error above {limit:g} rad at t = {tk:.4g} s"
+            break
+        tau, memory = controller(memory, ts, q, qd, q_des, qd_des, qdd_des)
+        if not all(isfinite(v) for v in tau):
+            diverged = f"non-finite torque at t = {tk:.4g} s"
+            break
+        if u is None:
+            u = first = tau  # held until the first computed torque arrives
+        pending.append((tk + td, tau))
+        t_end = min((k + 1) * ts, duration)
+        while True:
+            while pending and pending[0][0] <= t + eps:
+                u = pending.popleft()[1]
+            nxt = pending[0][0] if pending and pending[0][0] < t_end - eps else t_end
+            span = nxt - t
+            if span > eps:
+                steps = max(1, math.ceil(span / h_max - 1e-9))
+                h = span / steps
+                bad = step(u, h, steps, row)
+                if bad >= 0:
+                    segments.append((row, t, h, bad + 1, u))
+                    row += bad + 1
+                    diverged = f"state not finite at t = {t + h * (bad + 1):.4g} s"
+                    break
+                segments.append((row, t, h, steps, u))
+                row += steps
+            t = nxt
+            if t >= t_end - eps:
+                t = t_end
+                break
+        if diverged:
+            break
+    times = np.empty(row)
+    taus = np.empty((row, n))
+    times[0] = 0.0
+    taus[0] = first if first is not None else np.nan
+    for r0, t0, h, steps, tau in segments:
+        times[r0:r0 + steps] = t0 + h * np.arange(1, steps + 1)
+        taus[r0:r0 + steps] = tau
+    return times, xs[:row].copy(), taus, diverged, k + 1
+
+
+def simulate(scenario: Scenario, controllers: Sequence[str] = CONTROLLERS, timing: Timing = Timing(),
+             plant_step: float = DEFAULT_PLANT_STEP, backend: str = "auto",
+             divergence_limit: float = DEFAULT_DIVERGENCE_LIMIT,
+             progress: Callable[[Iterable, int, str], Iterable] | None = None) -> SimulationResult:
+    """Run every controller of `controllers` on `scenario` in discrete time.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    controllers : sequence of str
+        Names from `opcount.controllers.CONTROLLERS`.
+    timing : Timing
+        Accounting, time per unit, optional fixed T_s and T_d.
+    plant_step : float
+        Longest RK4 step in seconds (> 0).
+    backend : {"auto", "c", "python"}
+        For the plant and the model-based controllers; ``auto`` falls back to Python without a
+        C compiler and adds a note saying so.
+    divergence_limit : float
+        An error above this (rad) at a sample stops the run as diverged.
+    progress : callable or None
+        ``progress(iterable, total, description)`` wrapping the sample loop (a progress bar).
+
+    Returns
+    -------
+    SimulationResult
+    """
+    import time
+
+    if not controllers:
+        raise InvalidInputError("no controller to simulate")
+    for name in controllers:
+        if name not in CONTROLLERS:
+            raise InvalidInputError(f"unknown controller {name!r}; choose from {', '.join(CONTROLLERS)}")
+    if not (math.isfinite(plant_step) and plant_step > 0):
+        raise InvalidInputError(f"plant step must be > 0, got {plant_step}")
+    if not (divergence_limit > 0):
+        raise InvalidInputError("divergence limit must be > 0")
+    arm = scenario.arm
+    timings = {name: timing.resolve(name, arm.dof) for name in dict.fromkeys(controllers)}
+    plant = make_plant(arm, backend)
+    notes = []
+    if plant.backend != "c" and backend == "auto":
+        notes.append("no working C compiler: the plant is integrated in Python (slower)")
+    pid_gains = scenario.resolved_pid_gains() if "pid" in controllers else None
+    runs = []
+    for name, (ts, td, cost, basis) in timings.items():
+        ctrl, reason = make_controller(name, arm, scenario.kp, scenario.kv, pid_gains, backend)
+        if reason:
+            notes.append(f"{name}: the generated C could not be used ({reason}); the same program ran in Python")
+        wrap = None if progress is None else (lambda it, total, _n=name: progress(it, total, f"simulate {_n}"))
+        start = time.perf_counter()
+        times, xs, taus, diverged, samples = _run(ctrl, plant, scenario, ts, td, plant_step,
+                                                 divergence_limit, wrap)
+        wall = time.perf_counter() - start
+        q_des = scenario.trajectory.sample(times)[0]
+        runs.append(ControllerRun(name, ctrl.backend, ts, td, cost, basis, times, xs[:, :arm.dof],
+                                  xs[:, arm.dof:], taus, q_des, diverged, samples, wall))
+    result = SimulationResult(scenario, timing, plant.backend, plant_step, tuple(runs), tuple(notes))
+    return replace(result, notes=tuple(notes) + _comparison_notes(result))
+
+
+def _comparison_notes(result: SimulationResult) -> tuple[str, ...]:
+    """One line per claim the run bears on: delays and errors side by side, whatever they show."""
+    names = [r.controller for r in result.runs]
+    out = []
+
+    def fig(name):
+        r = result.run(name)
+        rms = result.rms(name)
+        return f"{name} T_d = {r.td * 1e3:.4g} ms, RMS error {'diverged' if rms is None else f'{rms:.3g} rad'}"
+
+    for r in result.runs:
+        if r.diverged:
+            out.append(f"{r.controller} diverged: {r.diverged}")
+    if "distributed" in names and "central" in names:
+        out.append(f"accounting '{result.timing.accounting}': {fig('distributed')}; {fig('central')}")
+    if "pid" in names:
+        out.append(f"pid: T_d from its own cost, {result.run('pid').cost} units per joint "
+                   f"(5 adds, 4 mults); {fig('pid')}")
+    if "paper" in names and result.scenario.arm.dof >= 3:
+        out.append(f"paper: the paper's moment balance (wrong for N >= 3); {fig('paper')}")
+    return tuple(out)
+
+
+@dataclass(frozen=True)
+class SweepResult:
+    """RMS and max error of every controller for each time per cost unit (hence each delay)."""
+
+    scenario: Scenario
+    timing: Timing
+    values: tuple[float, ...]
+    rows: tuple[dict, ...]
+    notes: tuple[str, ...] = ()
+
+    def to_pandas(self) -> pd.DataFrame:
+        """One row per time per unit and controller; a diverged run has "diverged" for its errors."""
+        return pd.DataFrame(list(self.rows), columns=["time_per_unit", "controller", "ts_ms", "td_ms", "cost",
+                                                      "rms_error", "max_error", "status"])
+
+    def summary(self) -> dict:
+        s = self.scenario
+        return {"dof": s.arm.dof, "duration": s.duration, "accounting": self.timing.accounting,
+                "add_cost": self.timing.add_cost, "mul_cost": self.timing.mul_cost,
+                "ts": "T_d" if self.timing.ts is None else self.timing.ts}
+
+    def to_dict(self) -> dict:
+        rows = [{k: (None if v == "diverged" else v) for k, v in r.items()} for r in self.rows]
+        return {**self.summary(), "values": list(self.values), "rows": rows, "notes": list(self.notes)}
+
+
+def sweep_time_per_unit(scenario: Scenario, values: Sequence[float], controllers: Sequence[str] = CONTROLLERS,
+                        timing: Timing = Timing(), plant_step: float = DEFAULT_PLANT_STEP,
+                        backend: str = "auto", divergence_limit: float = DEFAULT_DIVERGENCE_LIMIT,
+                        progress: Callable[[Iterable, int, str], Iterable] | None = None) -> SweepResult:
+    """`simulate` once per time per unit in `values` (> 0 each; `timing.td` must be None, since
+    the delay is what is swept), keeping only the error figures (all joints together)."""
+    from dataclasses import replace
+
+    if timing.td is not None:
+        raise InvalidInputError("a time-per-unit sweep varies T_d: do not fix T_d as well")
+    values = tuple(float(v) for v in values)
+    if not values or any(not (math.isfinite(v) and v > 0) for v in values):
+        raise InvalidInputError("time per unit values must be positive")
+    rows, notes = [], []
+    pairs = [(v, c) for v in values for c in dict.fromkeys(controllers)]
+    it = pairs if progress is None else progress(pairs, len(pairs), "sweep")
+    for value, name in it:
+        result = simulate(scenario, [name], replace(timing, time_per_unit=value), plant_step, backend,
+                          divergence_limit)
+        run = result.runs[0]
+        rms, mx = run.rms_error(), run.max_error()
+        rows.append({
+            "time_per_unit": value, "controller": name, "ts_ms": run.ts * 1e3, "td_ms": run.td * 1e3,
+            "cost": run.cost,
+            "rms_error": "diverged" if rms is None else float(np.sqrt(np.mean(rms ** 2))),
+            "max_error": "diverged" if mx is None else float(np.max(mx)),
+            "status": "ok" if run.diverged is None else "diverged",
+        })
+        if run.diverged:
+            notes.append(f"{name} at {value:g} s per unit diverged: {run.diverged}")
+        notes.extend(n for n in result.notes if n not in notes)
+    return SweepResult(scenario, timing, values, tuple(rows), tuple(notes))

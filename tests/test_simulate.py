@@ -1,0 +1,297 @@
+"""Closed-loop simulation: Eq. 5 in the limit, discrete-time effects (Eqs. 7-8), the baselines,
+the CLI. Expectations come from the analytic error of Eq. 5 and from physics, not from runs."""
+
+import io
+import json
+import math
+
+import numpy as np
+import pandas as pd
+import pytest
+from click.testing import CliRunner
+
+from opcount import PlanarArm, default_arm
+from opcount.cli import cli
+from opcount.controllers import controller_cost, python_law
+from opcount.forms import controller_counts
+from opcount.simulate import Timing, critically_damped_error, default_scenario, simulate, sweep_time_per_unit
+from opcount.trajectory import default_trajectory
+
+
+def random_arm(seed, n=6):
+    rng = np.random.default_rng(seed)
+    return PlanarArm(rng.uniform(0.5, 5.0, n), rng.uniform(0.3, 2.0, n), 9.81)
+
+
+# --- Eq. 5: with T_d = 0 and a small T_s the error is the critically damped response ---------------
+
+CASES = [  # arm, trajectory amplitude (rad), initial error (rad)
+    pytest.param(default_arm(3), 0.5, 0.02, id="3R-paper"),
+    pytest.param(random_arm(1), 0.1, 0.01, id="6R-random-1"),
+    pytest.param(random_arm(2), 0.1, 0.01, id="6R-random-2"),
+]
+
+
+@pytest.mark.parametrize("arm, amplitude, e0", CASES)
+def test_no_delay_follows_eq5_and_distributed_equals_central(arm, amplitude, e0):
+    kp = 100.0
+    scenario = default_scenario(arm, duration=1.5, kp=kp, initial_error=e0,
+                                trajectory=default_trajectory(arm.dof, amplitude=amplitude))
+    result = simulate(scenario, ["distributed", "central"], Timing(ts=1e-3, td=0.0))
+    d, c = result.run("distributed"), result.run("central")
+    assert d.backend == c.backend == "c"
+    assert np.array_equal(d.times, c.times)
+    assert np.max(np.abs(d.q - c.q)) < 1e-9
+    expected = critically_damped_error(d.times, e0, 0.0, kp)
+    assert np.max(np.abs(d.error - expected[:, None])) < 1e-4
+
+
+def test_eq5_deviation_is_the_zero_order_hold():
+    # Halving T_s halves the deviation from Eq. 5: it is the sampling, first order in T_s.
+    arm, kp, e0 = default_arm(3), 100.0, 0.1
+    devs = []
+    for ts in (1e-3, 5e-4, 2.5e-4):
+        result = simulate(default_scenario(arm, duration=1.0, kp=kp, initial_error=e0), ["distributed"],
+                          Timing(ts=ts, td=0.0))
+        r = result.run("distributed")
+        devs.append(np.max(np.abs(r.error - critically_damped_error(r.times, e0, 0.0, kp)[:, None])))
+    assert 1.8 < devs[0] / devs[1] < 2.2 and 1.8 < devs[1] / devs[2] < 2.2
+
+
+def test_initial_rate_error_enters_eq5():
+    kp, e0, ed0 = 64.0, 0.01, -0.05
+    result = simulate(default_scenario(duration=1.0, kp=kp, initial_error=e0, initial_rate_error=ed0),
+                      ["central"], Timing(ts=2.5e-4, td=0.0))
+    r = result.run("central")
+    assert np.max(np.abs(r.error - critically_damped_error(r.times, e0, ed0, kp)[:, None])) < 2e-5
+
+
+# --- the zero-order hold and the delay --------------------------------------------------------------
+
+
+def test_torque_switches_only_at_sample_plus_delay():
+    ts, td = 1e-3, 3e-4
+    r = simulate(default_scenario(duration=0.05), ["distributed"], Timing(ts=ts, td=td)).run("distributed")
+    changes = np.flatnonzero(np.any(np.diff(r.tau, axis=0) != 0, axis=1)) + 1
+    # a row's torque is the one held during the step ending there: a switch at t shows on the
+    # first row after t, so the step start r.times[row - 1] is the switch time
+    starts = r.times[changes - 1]
+    phase = (starts - td) / ts
+    assert len(changes) >= 45
+    assert np.allclose(phase, np.round(phase), atol=1e-6)
+
+
+def test_delay_longer_than_period_is_pipelined():
+    r = simulate(default_scenario(duration=0.2), ["central"], Timing(ts=1e-3, td=2.5e-3)).run("central")
+    assert r.diverged is None and r.samples == 200
+
+
+# --- the baselines and the paper's claims --------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def paper_scenario_run():
+    return simulate(default_scenario(duration=5.0), ["distributed", "pid", "paper"], Timing(ts=1e-3))
+
+
+def test_pid_clearly_worse_than_distributed(paper_scenario_run):
+    r = paper_scenario_run
+    assert r.rms("pid") > 10 * r.rms("distributed")
+
+
+def test_paper_form_error_is_its_omission(paper_scenario_run):
+    r = paper_scenario_run
+    assert r.rms("paper") > 100 * r.rms("distributed")
+    # joint 1 of the paper misses the weight of link 3 and beyond: gravity alone makes it wrong
+    assert r.run("paper").rms_error()[0] > 1e-2
+
+
+def test_paper_form_is_harmless_for_two_links():
+    # The paper's balance is exact for N <= 2, so its controller tracks like the correct one.
+    arm = PlanarArm([10, 10], [5, 6])
+    r = simulate(default_scenario(arm, duration=2.0), ["distributed", "paper"], Timing(ts=1e-3, td=0.0))
+    assert np.max(np.abs(r.run("paper").q - r.run("distributed").q)) < 1e-9
+
+
+def test_paper_accounting_distributed_beats_central():
+    # 5 us per cost unit: T_d of 7.4 ms (distributed) against 11.4 ms (central)
+    r = simulate(default_scenario(duration=5.0), ["distributed", "central"],
+                 Timing(accounting="paper", time_per_unit=5e-6))
+    d, c = r.run("distributed"), r.run("central")
+    tree = [x.ops.cost(1, 4) for x in controller_counts(3, "tree", control_law=True)]
+    assert d.td == pytest.approx(max(tree) * 5e-6) and c.td == pytest.approx(sum(tree) * 5e-6)
+    assert d.ts == d.td and c.ts == c.td
+    assert r.rms("distributed") < r.rms("central")
+    assert any("distributed T_d" in n and "central T_d" in n for n in r.notes)
+
+
+def test_honest_accounting_states_both_delays():
+    r = simulate(default_scenario(duration=2.0), ["distributed", "central"],
+                 Timing(accounting="honest", time_per_unit=5e-6))
+    d, c = r.run("distributed"), r.run("central")
+    # joint 1's cse controller computes every quantity: it is the central controller's work
+    assert d.cost == controller_cost("central", 3, "honest").cost
+    assert d.td == c.td
+    assert r.rms("distributed") == pytest.approx(r.rms("central"), rel=1e-9)
+    (line,) = [n for n in r.notes if "distributed T_d" in n]
+    assert "central T_d" in line and line.count("RMS error") == 2
+
+
+def test_pid_delay_is_its_own_cost():
+    r = simulate(default_scenario(duration=0.01), ["pid"], Timing(time_per_unit=1e-6))
+    assert r.run("pid").td == pytest.approx(21e-6)  # 5 adds + 4 mults * 4
+
+
+def test_divergence_is_reported_not_numbered():
+    # 20 us per unit: the central controller waits 45 ms, far beyond what kp = 100 tolerates
+    r = simulate(default_scenario(duration=10.0), ["distributed", "central"], Timing(time_per_unit=2e-5))
+    assert r.run("distributed").diverged is None
+    assert r.run("central").diverged
+    frame = r.to_pandas()
+    rows = frame[frame.controller == "central"]
+    assert set(rows.rms_error) == {"diverged"} and set(rows.max_error) == {"diverged"}
+    assert rows.status.str.startswith("diverged").all()
+    doc = r.to_dict()
+    (central,) = [x for x in doc["runs"] if x["controller"] == "central"]
+    assert central["rms_error"] is None and central["status"] == "diverged"
+    json.dumps(doc)
+
+
+def test_python_fallback_matches_c():
+    s = default_scenario(duration=0.3, initial_error=0.05)
+    c = simulate(s, ["distributed", "central", "paper"], Timing(ts=1e-3, td=2e-4))
+    p = simulate(s, ["distributed", "central", "paper"], Timing(ts=1e-3, td=2e-4), backend="python")
+    assert p.plant_backend == "python"
+    for name in ("distributed", "central", "paper"):
+        assert p.run(name).backend == "python"
+        assert np.max(np.abs(p.run(name).q - c.run(name).q)) < 1e-9
+
+
+def test_python_law_joint_matches_compiled_generated_code():
+    from opcount.controllers import c_law
+
+    arm = random_arm(5, 4)
+    rng = np.random.default_rng(0)
+    args = [rng.normal(size=4).tolist() for _ in range(5)]
+    kp, kv = [100.0] * 4, [20.0] * 4
+    for form in ("cse", "paper"):
+        py, cc = python_law(arm, form, kp, kv), c_law(arm, form, kp, kv)
+        assert np.allclose(py.joints(*args), cc.joints(*args), rtol=1e-12, atol=1e-9)
+        assert np.allclose(py.central(*args), cc.central(*args), rtol=1e-12, atol=1e-9)
+        assert cc.joint(2, *args) == pytest.approx(cc.joints(*args)[1], rel=1e-15)
+
+
+def test_no_compiler_falls_back_and_says_so(monkeypatch):
+    from opcount import controllers, plant
+
+    monkeypatch.setenv("CC", "/nonexistent/cc")
+    plant._c_library.cache_clear()
+    controllers._compiled.cache_clear()
+    try:
+        r = simulate(default_scenario(duration=0.05), ["distributed", "central"], Timing(ts=1e-3))
+    finally:
+        monkeypatch.undo()
+        plant._c_library.cache_clear()
+        controllers._compiled.cache_clear()
+    assert r.plant_backend == "python"
+    assert all(run.backend == "python" for run in r.runs)
+    assert any("plant" in n and "Python" in n for n in r.notes)
+    assert any("distributed" in n and "Python" in n for n in r.notes)
+
+
+def test_sweep_rms_grows_with_delay():
+    s = default_scenario(duration=2.0)
+    sweep = sweep_time_per_unit(s, [1e-6, 4e-6], ["distributed", "central"], Timing())
+    frame = sweep.to_pandas()
+    for name in ("distributed", "central"):
+        rows = frame[frame.controller == name]
+        assert list(rows.td_ms) == sorted(rows.td_ms)
+        assert float(rows.rms_error.iloc[0]) < float(rows.rms_error.iloc[1])
+
+
+# --- the CLI ----------------------------------------------------------------------------------------
+
+
+def run_cli(*args):
+    return CliRunner().invoke(cli, ["simulate", *args], catch_exceptions=False)
+
+
+def test_cli_json_csv_and_plot(tmp_path):
+    series_path, fig_path = tmp_path / "series.csv", tmp_path / "fig.png"
+    res = run_cli("--duration", "0.5", "--ts", "1e-3", "--format", "json", "--csv", str(series_path),
+                  "--plot", str(fig_path))
+    assert res.exit_code == 0, res.output
+    doc = json.loads(res.stdout)
+    assert {r["controller"] for r in doc["runs"]} == {"distributed", "central", "pid", "paper"}
+    series = pd.read_csv(series_path)
+    assert set(series.controller) == {"distributed", "central", "pid", "paper"}
+    assert {"t", "q_des1", "q1", "error1", "tau1"} <= set(series.columns)
+    assert fig_path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    import matplotlib.image
+
+    assert matplotlib.image.imread(fig_path).shape[0] > 100
+
+
+@pytest.mark.parametrize("fmt", ["table", "markdown", "csv"])
+def test_cli_formats(fmt):
+    res = run_cli("--duration", "0.2", "--ts", "1e-3", "-c", "distributed", "-c", "pid", "--format", fmt)
+    assert res.exit_code == 0
+    assert "distributed" in res.stdout and "pid" in res.stdout
+
+
+def test_cli_sweep_plot(tmp_path):
+    fig_path = tmp_path / "sweep.svg"
+    res = run_cli("--duration", "0.5", "-c", "distributed", "-c", "central", "--sweep-time-per-unit", "1e-6,2e-6",
+                  "--plot", str(fig_path), "--format", "csv")
+    assert res.exit_code == 0
+    frame = pd.read_csv(io.StringIO(res.stdout), comment="#")
+    assert len(frame) == 4
+    assert fig_path.read_text().lstrip().startswith("<?xml")
+
+
+def test_cli_diverged_prints_no_number():
+    res = run_cli("-c", "central", "--time-per-unit", "2e-5", "--duration", "10", "--format", "csv")
+    assert res.exit_code == 0
+    frame = pd.read_csv(io.StringIO(res.stdout), comment="#")
+    assert set(frame.rms_error) == {"diverged"} and set(frame.max_error) == {"diverged"}
+    assert "central diverged" in res.stderr
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--duration", "-1"], "duration"),
+    (["--ts", "0"], "T_s"),
+    (["--ts", "-1e-3"], "T_s"),
+    (["--masses", "1,2", "--lengths", "1"], "length"),
+    (["--kp", "1,2"], "kp"),
+    (["--td", "-1"], "T_d"),
+    (["--plot", "fig.txt"], "png"),
+    (["--time-per-unit", "0"], "T_s"),
+    (["--duration", "abc"], "number"),
+    (["--amplitude", "1,2"], "amplitude"),
+    (["--pid-kp", "1"], "pid"),
+    (["--sweep-time-per-unit", "1e-6,-1"], "positive"),
+])
+def test_cli_bad_input_one_line_exit_2(args, message):
+    res = CliRunner().invoke(cli, ["simulate", *args])
+    assert res.exit_code == 2, res.output
+    lines = res.stderr.strip().splitlines()
+    assert len(lines) == 1 and message.lower() in lines[0].lower(), lines
+    assert "Traceback" not in res.output
+
+
+def test_cli_bad_input_keeps_existing_files(tmp_path):
+    keep = tmp_path / "keep.csv"
+    keep.write_text("precious\n")
+    res = CliRunner().invoke(cli, ["simulate", "--duration", "-1", "--csv", str(keep), "--plot",
+                                   str(tmp_path / "p.png")])
+    assert res.exit_code == 2
+    assert keep.read_text() == "precious\n"
+    assert not (tmp_path / "p.png").exists()
+
+
+def test_defaults_are_documented_values():
+    s = default_scenario()
+    assert s.arm == default_arm(3)
+    assert s.kv == tuple(2 * math.sqrt(k) for k in s.kp)
+    t = s.trajectory
+    assert t.amplitude == (0.5,) * 3 and t.frequency == (0.2,) * 3
