@@ -35,14 +35,14 @@ def _rich(frame: pd.DataFrame, summary: Mapping | None, title: str, console: Con
     table = Table(title=title, title_justify="left")
     for col in frame.columns:
         text_column = col in ("joint", "form", "term", "expression", "quantity")
-        table.add_column(str(col), justify="left" if text_column else "right")
+        table.add_column(str(col), justify="left" if text_column else "right", overflow="fold")
     for record in frame.itertuples(index=False):
         table.add_row(*(_cell(v) for v in record))
     console.print(table)
     if summary:
         extra = Table(show_header=False, box=None)
         extra.add_column(style="bold")
-        extra.add_column(justify="right")
+        extra.add_column(justify="right", overflow="fold")
         for key, value in summary.items():
             extra.add_row(key, _cell(value))
         console.print(extra)
@@ -60,8 +60,10 @@ def emit(frame: pd.DataFrame, document: Mapping, fmt: str, output: Path | None,
     elif fmt == "markdown":
         text = to_markdown(frame, summary, notes)
     else:
-        console = Console(record=output is not None, file=None if output is None else io.StringIO(),
-                          width=None if output is None else 200)
+        console = Console(record=output is not None, file=None if output is None else io.StringIO())
+        if output is not None or not console.is_terminal:
+            # Piped or written to a file: no terminal width to respect, and a cut number is a wrong number.
+            console = Console(record=True, file=console.file, width=1000)
         _rich(frame, summary, title, console)
         if output is None:
             return
