@@ -9,6 +9,9 @@
 * ``cse``: joint i computes every quantity its correct torque needs once, and pays
   for all of them: the honest "after elimination" cost.
 * ``central``: one controller computing all N torques, everything shared.
+* ``recursive``: K_i computes only link i's quantities of the correct program, the
+  outward ones from what K_{i-1} sends, the inward ones from what K_{i+1} sends
+  (see `opcount.recursive`).
 """
 
 from __future__ import annotations
@@ -21,7 +24,7 @@ from .program import Program
 
 __all__ = ["FORMS", "PAPER_FORMS", "FORM_NOTES", "ControllerCount", "check_form", "form_program", "controller_counts"]
 
-FORMS = ("tree", "paper", "paper-terms", "cse", "central")
+FORMS = ("tree", "paper", "paper-terms", "cse", "central", "recursive")
 PAPER_FORMS = ("paper", "paper-terms")
 
 FORM_NOTES = {
@@ -63,6 +66,10 @@ def _trig(program: Program, roots) -> int:
 
 def controller_counts(dof: int, form: str, control_law: bool = False) -> list[ControllerCount]:
     """Counts of every controller of `form` for the planar `dof`-R arm."""
+    if form == "recursive":
+        from .recursive import recursive_counts  # late: recursive builds on this module
+
+        return recursive_counts(dof, control_law)
     program = form_program(dof, form, control_law)
     if form == "central":
         return [ControllerCount("central", dag_count(program.quantities), _trig(program, program.outputs))]
