@@ -42,7 +42,15 @@ class Quantity:
     @cached_property
     def operands(self) -> Counter:
         """How often each symbol occurs as a leaf of `expr` (its tree multiplicity)."""
-        return Counter(node for node in sp.preorder_traversal(self.expr) if node.is_Symbol)
+        counts: Counter = Counter()
+        stack = [self.expr]
+        while stack:  # plain walk: sympy's generic traversal is the slow part of deriving
+            node = stack.pop()
+            if node.is_Symbol:
+                counts[node] += 1
+            elif not node.is_Atom:
+                stack.extend(node.args)
+        return counts
 
 
 @dataclass(frozen=True)
