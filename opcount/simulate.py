@@ -19,6 +19,7 @@ sample, is stopped and reported as diverged, with when and why; it gets no error
 from __future__ import annotations
 
 import math
+import operator
 from collections import deque
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field, replace
@@ -342,74 +343,79 @@ def _run(controller, plant, scenario: Scenario, ts: float, td: float, h_max: flo
     duration = scenario.duration
     eps = 1e-9 * min(ts, duration)
     samples = max(1, math.ceil(duration / ts - 1e-9))
-    # Each period holds at most two segments (one torque switch), each of at most ceil(len/h) steps.
-    capacity = 1 + samples * (math.ceil(ts / h_max) + 3)
+    # Rows: one per RK4 step; a segment of length L takes ceil(L/h) <= L/h + 1 steps and there
+    # are at most two segments per period (one torque switch).
+    capacity = 2 + math.ceil(duration / h_max) + 2 * samples
     xs = np.empty((capacity, 2 * n))
     x = scenario.initial_state()
     xs[0] = x
     step = plant.integrator(x, xs)
-    # Segments (first row, start time, step, steps, torque): times and torques are filled from
-    # them at the end, which keeps numpy out of the per-segment work.
-    segments: list[tuple[int, float, float, int, list]] = []
+    # Per segment (start time, step, steps, torque); times and torques of the rows are built
+    # from them at the end, which keeps numpy out of the per-segment work.
+    seg_t: list[float] = []
+    seg_h: list[float] = []
+    seg_n: list[int] = []
+    seg_u: list = []
     row = 1
     memory = controller.initial_memory()
     pending: deque = deque()
-    u = None
-    first = None
+    u = first = None
     t = 0.0
     diverged = None
-    isfinite = math.isfinite
+    isfinite, ceil, sub = math.isfinite, math.ceil, operator.sub
     ks = range(samples) if progress is None else progress(range(samples), samples)
     k = -1
-    chunk = 2048  # desired states are computed by numpy, a chunk of samples at a time
+    chunk = 2048  # desired states come from numpy, a chunk of samples at a time
     for k in ks:
-        if k % chunk == 0:
+        j = k % chunk
+        if j == 0:
             block = [a.tolist() for a in scenario.trajectory.sample(ts * np.arange(k, min(k + chunk, samples)))]
         tk = k * ts
         xl = x.tolist()
         q, qd = xl[:n], xl[n:]
-        j = k % chunk
         q_des, qd_des, qdd_des = block[0][j], block[1][j], block[2][j]
-        if max(abs(a - b) for a, b in zip(q_des, q)) > limit:
+        if max(map(abs, map(sub, q_des, q))) > limit:
             diverged = f"error above {limit:g} rad at t = {tk:.4g} s"
             break
         tau, memory = controller(memory, ts, q, qd, q_des, qd_des, qdd_des)
-        if not all(isfinite(v) for v in tau):
+        if not isfinite(sum(tau)):
             diverged = f"non-finite torque at t = {tk:.4g} s"
             break
         if u is None:
             u = first = tau  # held until the first computed torque arrives
         pending.append((tk + td, tau))
-        t_end = min((k + 1) * ts, duration)
-        while True:
-            while pending and pending[0][0] <= t + eps:
+        t_end = (k + 1) * ts if k + 1 < samples else duration
+        while t < t_end - eps:
+            if pending and pending[0][0] <= t + eps:
                 u = pending.popleft()[1]
+                continue
             nxt = pending[0][0] if pending and pending[0][0] < t_end - eps else t_end
-            span = nxt - t
-            if span > eps:
-                steps = max(1, math.ceil(span / h_max - 1e-9))
-                h = span / steps
-                bad = step(u, h, steps, row)
-                if bad >= 0:
-                    segments.append((row, t, h, bad + 1, u))
-                    row += bad + 1
-                    diverged = f"state not finite at t = {t + h * (bad + 1):.4g} s"
-                    break
-                segments.append((row, t, h, steps, u))
-                row += steps
-            t = nxt
-            if t >= t_end - eps:
-                t = t_end
+            steps = ceil((nxt - t) / h_max - 1e-9) or 1
+            h = (nxt - t) / steps
+            bad = step(u, h, steps, row)
+            if bad >= 0:
+                steps = bad + 1
+                diverged = f"state not finite at t = {t + h * steps:.4g} s"
+            seg_t.append(t)
+            seg_h.append(h)
+            seg_n.append(steps)
+            seg_u.append(u)
+            row += steps
+            if diverged:
                 break
+            t = nxt
         if diverged:
             break
+        t = t_end
+    counts = np.asarray(seg_n, dtype=np.intp)
+    starts = np.repeat(np.cumsum(counts) - counts, counts)
     times = np.empty(row)
-    taus = np.empty((row, n))
     times[0] = 0.0
+    times[1:] = np.repeat(seg_t, counts) + np.repeat(seg_h, counts) * (np.arange(row - 1) - starts + 1)
+    taus = np.empty((row, n))
     taus[0] = first if first is not None else np.nan
-    for r0, t0, h, steps, tau in segments:
-        times[r0:r0 + steps] = t0 + h * np.arange(1, steps + 1)
-        taus[r0:r0 + steps] = tau
+    if seg_u:
+        taus[1:] = np.repeat(np.asarray(seg_u, dtype=float).reshape(-1, n), counts, axis=0)
     return times, xs[:row].copy(), taus, diverged, k + 1
 
 
