@@ -373,7 +373,7 @@ def generate(
         What each joint controller evaluates (see the module docstring).
     arm : PlanarArm, optional
         The numbers to bake in (required with `bake_params`; otherwise only
-        recorded in the README as an example). Must have `dof` links.
+        checked to have `dof` links: unbaked code reads them from opc_arm_params).
     bake_params : bool
         Fold the arm's masses, lengths and g into the code as constants.
     add_cost, mul_cost : number

@@ -412,6 +412,13 @@ def test_cli_bad_input_is_one_line_exit_2(args, message, tmp_path):
     assert not out.exists()
 
 
+def test_cli_out_that_is_a_file_is_refused(tmp_path):
+    (tmp_path / "f").write_text("keep")
+    result = CliRunner().invoke(cli, ["generate", "--dof", "1", "--out", str(tmp_path / "f"), "--force"])
+    assert result.exit_code == 2 and "not a folder" in result.output
+    assert (tmp_path / "f").read_text() == "keep"
+
+
 def test_cli_out_in_missing_folder_is_refused(tmp_path):
     result = CliRunner().invoke(cli, ["generate", "--dof", "1", "--out", str(tmp_path / "no" / "x")])
     assert result.exit_code == 2 and "does not exist" in result.output
