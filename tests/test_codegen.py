@@ -3,6 +3,7 @@ their operators counted by a real C parser, the CLI's file handling."""
 
 from __future__ import annotations
 
+import json
 import os
 import shutil
 import subprocess
@@ -168,6 +169,22 @@ def test_c_operators_3r_paper_values(tmp_path):
     assert costs == [163 + 36, 125 + 36, 79 + 36]
     assert code(3).count("inverse_dynamics").cost == 163
     assert "control law (u_1..u_3): adds 12, mults 6" in (folder / "joint_2.c").read_text()
+
+
+@pytest.mark.parametrize("dof", (2, 4))
+def test_c_operators_equal_analyze_cli(dof, tmp_path):
+    # What a user compares: `opcount analyze ... --control-law --format json` and the C itself.
+    result = CliRunner().invoke(cli, ["analyze", "--dof", str(dof), "--form", "cse", "--control-law",
+                                      "--format", "json"])
+    assert result.exit_code == 0, result.output
+    joints = json.loads(result.stdout)["joints"]
+    folder = write_generated(code(dof), tmp_path / "src")
+    for row in joints:
+        i = row["joint"]
+        parsed = c_operation_counts(folder / f"joint_{i}.c", tmp_path)[f"opc_joint_{i}_control"]
+        assert (parsed["adds"], parsed["mults"], sum(parsed["calls"].values())) == (
+            row["adds"], row["mults"], row["trig"])
+        assert f"cost {row['total_cost']}" in (folder / f"joint_{i}.c").read_text()
 
 
 @pytest.mark.parametrize("dof", (3, 5))
