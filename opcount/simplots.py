@@ -3,7 +3,8 @@
 * `tracking_figure`: the paper's Figs. 6-7 style, desired and actual angle of every joint for
   each controller (one column per controller), then |tracking error| per joint, all
   controllers overlaid on a log scale.
-* `sweep_figure`: RMS tracking error against the computation delay T_d, one line per controller.
+* `sweep_figure`: RMS tracking error against the computation delay T_d and against the time per
+  cost unit, one line per controller.
 
 `save_figure` renders to bytes in the format the file name asks for and writes atomically.
 """
@@ -91,24 +92,31 @@ def tracking_figure(result, step: float = 1e-3):
 
 
 def sweep_figure(sweep):
-    """RMS error (all joints) against T_d per controller, log-log; diverged points are marked at
-    the top edge with an x."""
+    """RMS error (all joints) per controller, log-log, against the computation delay T_d (left)
+    and against the time per cost unit, i.e. the processor's speed (right): the same law lies on
+    one curve against T_d, and a cheaper controller sits lower against the time per unit.
+    Diverged runs are marked with an x at the top edge."""
     frame = sweep.to_pandas()
-    fig = _figure(6.0, 4.0)
-    ax = fig.add_subplot()
+    fig = _figure(10.0, 4.0)
     ok = frame[frame["rms_error"] != "diverged"]
     top = max([float(v) for v in ok["rms_error"]] or [1.0]) * 3
-    for name, rows in frame.groupby("controller", sort=False):
-        good = rows[rows["rms_error"] != "diverged"]
-        line = ax.loglog(good["td_ms"].astype(float), good["rms_error"].astype(float), "o-", label=name)[0]
-        bad = rows[rows["rms_error"] == "diverged"]
-        if len(bad):
-            ax.plot(bad["td_ms"].astype(float), [top] * len(bad), "x", color=line.get_color(), ms=9)
-    ax.set_xlabel("computation delay T_d (ms)")
-    ax.set_ylabel("RMS tracking error (rad)")
-    ax.set_title(f"accounting '{sweep.timing.accounting}' (x: diverged)", fontsize=10)
-    ax.legend(fontsize=8)
-    ax.grid(True, which="both", alpha=0.3)
+    axes = fig.subplots(1, 2)
+    for ax, column, scale, label in ((axes[0], "td_ms", 1.0, "computation delay T_d (ms)"),
+                                     (axes[1], "time_per_unit", 1e6, "time per cost unit (us)")):
+        for k, (name, rows) in enumerate(frame.groupby("controller", sort=False)):
+            colour = f"C{k % 10}"
+            good = rows[rows["rms_error"] != "diverged"]
+            ax.loglog(good[column].astype(float) * scale, good["rms_error"].astype(float), "o-", color=colour,
+                      label=name)
+            bad = rows[rows["rms_error"] == "diverged"]
+            if len(bad):
+                ax.plot(bad[column].astype(float) * scale, [top] * len(bad), "x", color=colour, ms=9)
+        ax.set_xlabel(label)
+        ax.set_ylabel("RMS tracking error (rad)")
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(fontsize=8)
+    fig.suptitle(f"{sweep.scenario.arm.dof}R arm, accounting '{sweep.timing.accounting}' (x: diverged)",
+                 fontsize=10)
     return fig
 
 

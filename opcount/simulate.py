@@ -270,7 +270,8 @@ class SimulationResult:
         rows = []
         for r in self.runs:
             rms, mx = r.rms_error(), r.max_error()
-            base = dict(controller=r.controller, ts_ms=r.ts * 1e3, td_ms=r.td * 1e3, cost=r.cost)
+            base = dict(controller=r.controller, ts_ms=round(r.ts * 1e3, 12), td_ms=round(r.td * 1e3, 12),
+                        cost=r.cost)
             status = "ok" if r.diverged is None else "diverged"
             n = self.scenario.arm.dof
             for j in range(n):
@@ -422,7 +423,8 @@ def _run(controller, plant, scenario: Scenario, ts: float, td: float, h_max: flo
 def simulate(scenario: Scenario, controllers: Sequence[str] = CONTROLLERS, timing: Timing = Timing(),
              plant_step: float = DEFAULT_PLANT_STEP, backend: str = "auto",
              divergence_limit: float = DEFAULT_DIVERGENCE_LIMIT,
-             progress: Callable[[Iterable, int, str], Iterable] | None = None) -> SimulationResult:
+             progress: Callable[[Iterable, int, str], Iterable] | None = None,
+             comparisons: bool = True) -> SimulationResult:
     """Run every controller of `controllers` on `scenario` in discrete time.
 
     Parameters
@@ -441,6 +443,9 @@ def simulate(scenario: Scenario, controllers: Sequence[str] = CONTROLLERS, timin
         An error above this (rad) at a sample stops the run as diverged.
     progress : callable or None
         ``progress(iterable, total, description)`` wrapping the sample loop (a progress bar).
+    comparisons : bool
+        Add notes stating delays and errors side by side (distributed vs central, pid, paper)
+        and any divergence.
 
     Returns
     -------
@@ -478,7 +483,7 @@ def simulate(scenario: Scenario, controllers: Sequence[str] = CONTROLLERS, timin
         runs.append(ControllerRun(name, ctrl.backend, ts, td, cost, basis, times, xs[:, :arm.dof],
                                   xs[:, arm.dof:], taus, q_des, diverged, samples, wall))
     result = SimulationResult(scenario, timing, plant.backend, plant_step, tuple(runs), tuple(notes))
-    return replace(result, notes=tuple(notes) + _comparison_notes(result))
+    return replace(result, notes=tuple(notes) + _comparison_notes(result)) if comparisons else result
 
 
 def _comparison_notes(result: SimulationResult) -> tuple[str, ...]:
@@ -489,7 +494,7 @@ def _comparison_notes(result: SimulationResult) -> tuple[str, ...]:
     def fig(name):
         r = result.run(name)
         rms = result.rms(name)
-        return f"{name} T_d = {r.td * 1e3:.4g} ms, RMS error {'diverged' if rms is None else f'{rms:.3g} rad'}"
+        return f"{name} T_d = {r.td * 1e3:.4g} ms, RMS error {'diverged' if rms is None else f'{rms:.4g} rad'}"
 
     for r in result.runs:
         if r.diverged:
@@ -536,8 +541,6 @@ def sweep_time_per_unit(scenario: Scenario, values: Sequence[float], controllers
                         progress: Callable[[Iterable, int, str], Iterable] | None = None) -> SweepResult:
     """`simulate` once per time per unit in `values` (> 0 each; `timing.td` must be None, since
     the delay is what is swept), keeping only the error figures (all joints together)."""
-    from dataclasses import replace
-
     if timing.td is not None:
         raise InvalidInputError("a time-per-unit sweep varies T_d: do not fix T_d as well")
     values = tuple(float(v) for v in values)
@@ -548,11 +551,12 @@ def sweep_time_per_unit(scenario: Scenario, values: Sequence[float], controllers
     it = pairs if progress is None else progress(pairs, len(pairs), "sweep")
     for value, name in it:
         result = simulate(scenario, [name], replace(timing, time_per_unit=value), plant_step, backend,
-                          divergence_limit)
+                          divergence_limit, comparisons=False)
         run = result.runs[0]
         rms, mx = run.rms_error(), run.max_error()
         rows.append({
-            "time_per_unit": value, "controller": name, "ts_ms": run.ts * 1e3, "td_ms": run.td * 1e3,
+            "time_per_unit": value, "controller": name, "ts_ms": round(run.ts * 1e3, 12),
+            "td_ms": round(run.td * 1e3, 12),
             "cost": run.cost,
             "rms_error": "diverged" if rms is None else float(np.sqrt(np.mean(rms ** 2))),
             "max_error": "diverged" if mx is None else float(np.max(mx)),
