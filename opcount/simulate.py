@@ -210,6 +210,7 @@ class ControllerRun:
     diverged: str | None
     samples: int
     wall_time: float
+    plant_step: float = DEFAULT_PLANT_STEP
 
     @property
     def error(self) -> np.ndarray:
@@ -322,7 +323,7 @@ class SimulationResult:
                 "rms_error": None if rms is None else [float(v) for v in rms],
                 "max_error": None if mx is None else [float(v) for v in mx],
                 "rms_error_all": self.rms(r.controller),
-                "wall_time": r.wall_time,
+                "wall_time": r.wall_time, "plant_step": r.plant_step,
             })
         t = s.trajectory
         return {
@@ -475,15 +476,34 @@ def simulate(scenario: Scenario, controllers: Sequence[str] = CONTROLLERS, timin
         if reason:
             notes.append(f"{name}: the generated C could not be used ({reason}); the same program ran in Python")
         wrap = None if progress is None else (lambda it, total, _n=name: progress(it, total, f"simulate {_n}"))
+        h = min(plant_step, 0.5 / _fastest_rate(name, scenario, pid_gains))
+        if h < plant_step:
+            notes.append(f"{name}: plant step reduced to {h:.3g} s to resolve its fastest closed-loop rate "
+                         f"(RK4 at h x rate <= 0.5)")
         start = time.perf_counter()
-        times, xs, taus, diverged, samples = _run(ctrl, plant, scenario, ts, td, plant_step,
-                                                 divergence_limit, wrap)
+        times, xs, taus, diverged, samples = _run(ctrl, plant, scenario, ts, td, h, divergence_limit, wrap)
         wall = time.perf_counter() - start
         q_des = scenario.trajectory.sample(times)[0]
         runs.append(ControllerRun(name, ctrl.backend, ts, td, cost, basis, times, xs[:, :arm.dof],
-                                  xs[:, arm.dof:], taus, q_des, diverged, samples, wall))
+                                  xs[:, arm.dof:], taus, q_des, diverged, samples, wall, h))
     result = SimulationResult(scenario, timing, plant.backend, plant_step, tuple(runs), tuple(notes))
     return replace(result, notes=tuple(notes) + _comparison_notes(result)) if comparisons else result
+
+
+def _fastest_rate(name: str, scenario: Scenario, pid_gains) -> float:
+    """An estimate (1/s) of the fastest closed-loop mode, so that RK4 resolves it.
+
+    Model-based laws make the error dynamics linear with rates about kv and sqrt(kp). A PID joint
+    acts on the effective inertia 1/(M^-1)_ii, which on a long arm is far below the M_ii its
+    default gains are sized on: its rates are kv_i (M^-1)_ii and sqrt(kp_i (M^-1)_ii), taken at the
+    initial pose."""
+    if name != "pid":
+        return max(1.0, *scenario.kv, *(math.sqrt(k) for k in scenario.kp))
+    from .evaluate import mass_matrix
+
+    inv = np.diag(np.linalg.inv(mass_matrix(scenario.arm, scenario.initial_state()[:scenario.arm.dof])))
+    kp, kv, _ = pid_gains
+    return max(1.0, *(v * m for v, m in zip(kv, inv)), *(math.sqrt(k * m) for k, m in zip(kp, inv)))
 
 
 def _comparison_notes(result: SimulationResult) -> tuple[str, ...]:
@@ -499,11 +519,15 @@ def _comparison_notes(result: SimulationResult) -> tuple[str, ...]:
     for r in result.runs:
         if r.diverged:
             out.append(f"{r.controller} diverged: {r.diverged}")
+        if r.td >= result.scenario.duration:
+            out.append(f"{r.controller}: T_d = {r.td:.4g} s is not shorter than the run: only the torque of the "
+                       f"initial state is ever applied")
     if "distributed" in names and "central" in names:
         out.append(f"accounting '{result.timing.accounting}': {fig('distributed')}; {fig('central')}")
     if "pid" in names:
-        out.append(f"pid: T_d from its own cost, {result.run('pid').cost} units per joint "
-                   f"(5 adds, 4 mults); {fig('pid')}")
+        source = "its own cost" if result.timing.td is None else "--td, not its cost"
+        out.append(f"pid: T_d from {source} ({result.run('pid').cost} units per joint: 5 adds, 4 mults); "
+                   f"{fig('pid')}")
     if "paper" in names and result.scenario.arm.dof >= 3:
         out.append(f"paper: the paper's moment balance (wrong for N >= 3); {fig('paper')}")
     return tuple(out)

@@ -142,6 +142,17 @@ def test_pid_delay_is_its_own_cost():
     assert r.run("pid").td == pytest.approx(21e-6)  # 5 adds + 4 mults * 4
 
 
+def test_pid_on_a_long_arm_is_unstable_only_when_sampled_coarsely():
+    # Default PID gains are sized on M_ii; the effective inertia 1/(M^-1)_ii of the 6R arm is up
+    # to 100x smaller, so kv T_s / J_eff > 2 at 1 kHz. At 100 kHz the same loop is stable. The
+    # plant step follows the fast mode, so the divergence is the sampling, not the integrator.
+    s = default_scenario(default_arm(6), duration=0.1)
+    fast = simulate(s, ["pid"], Timing(ts=1e-5, td=0.0)).run("pid")
+    slow = simulate(s, ["pid"], Timing(ts=1e-3, td=0.0)).run("pid")
+    assert fast.diverged is None and slow.diverged
+    assert fast.plant_step < 1e-4 and slow.plant_step == fast.plant_step
+
+
 def test_divergence_is_reported_not_numbered():
     # 20 us per unit: the central controller waits 45 ms, far beyond what kp = 100 tolerates
     r = simulate(default_scenario(duration=10.0), ["distributed", "central"], Timing(time_per_unit=2e-5))
