@@ -27,9 +27,9 @@ error, not a silently shared global.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from functools import cached_property, lru_cache
-from typing import Callable
 
 import numpy as np
 import sympy as sp
@@ -49,6 +49,7 @@ __all__ = [
     "control_law_part",
     "run_recursive",
     "run_recursive_control",
+    "compile_block",
 ]
 
 
@@ -210,25 +211,26 @@ def control_law_part(dof: int):
 # -- execution as isolated controllers ---------------------------------------------------------
 
 
-def _compile_step(step: Step) -> Callable[[dict], None]:
-    """``f(mem)``: read operands from the controller's memory, write the step's quantities back."""
-    computed = {q.symbol for q in step.quantities}
-    operands = sorted({s for q in step.quantities for s in q.operands if s not in computed}, key=lambda s: s.name)
-    lines = ["def _step(mem):"]
+def compile_block(quantities: Sequence[Quantity], label: str = "block") -> Callable[[dict], None]:
+    """``f(mem)``: evaluate `quantities` in order, reading every operand from the dict
+    `mem` (one controller's memory) and writing the results back into it."""
+    computed = {q.symbol for q in quantities}
+    operands = sorted({s for q in quantities for s in q.operands if s not in computed}, key=lambda s: s.name)
+    lines = ["def _block(mem):"]
     lines += [f"    {s.name} = mem[{s.name!r}]" for s in operands]
-    lines += [f"    {q.name} = {pycode(q.expr, fully_qualified_modules=False)}" for q in step.quantities]
-    lines += [f"    mem[{q.name!r}] = {q.name}" for q in step.quantities]
+    lines += [f"    {q.name} = {pycode(q.expr, fully_qualified_modules=False)}" for q in quantities]
+    lines += [f"    mem[{q.name!r}] = {q.name}" for q in quantities]
     if len(lines) == 1:
         lines.append("    pass")
     namespace: dict = {}
-    exec(compile("\n".join(lines), f"<recursive {step.name}>", "exec"), namespace)
-    return namespace["_step"]
+    exec(compile("\n".join(lines), f"<opcount {label}>", "exec"), namespace)
+    return namespace["_block"]
 
 
 @lru_cache(maxsize=64)
 def _compiled(dof: int, control_law: bool):
     scheme = recursive_scheme(dof, control_law)
-    return scheme, {step.name: _compile_step(step) for step in scheme.steps}
+    return scheme, {step.name: compile_block(step.quantities, step.name) for step in scheme.steps}
 
 
 def _receive(mem: dict, values: dict, S: ArmSymbols) -> None:

@@ -4,10 +4,12 @@ from __future__ import annotations
 
 import click
 
+from ..analysis import check_cost_weight
 from ..comparison import compare_forms
+from ..errors import InvalidInputError
 from ..forms import FORMS
 from .options import cost_options, dof_option, output_options
-from .render import emit
+from .render import emit, track
 
 __all__ = ["command"]
 
@@ -18,9 +20,81 @@ __all__ = ["command"]
               help="Forms to compare (repeatable; default: all).")
 @cost_options
 @click.option("--control-law", is_flag=True, help="Count the control law of Eq. 4, not the dynamics alone.")
+@click.option("--time-per-unit", type=str, default=None, callback=lambda c, p, v: _seconds(p, v),
+              help="Seconds per cost unit: switches to the latency/period table (default 1).")
+@click.option("--hop-latency", type=str, default=None, callback=lambda c, p, v: _seconds(p, v),
+              help="Seconds per message per hop (default 0).")
+@click.option("--per-scalar", type=str, default=None, callback=lambda c, p, v: _seconds(p, v),
+              help="Extra seconds per scalar in a message (default 0).")
+@click.option("--topology", type=click.Choice(["chain", "bus"]), default=None,
+              help="Controller network: neighbour links along the chain, or one shared bus (default chain).")
+@click.option("--plot", type=str, default=None, callback=lambda c, p, v: _plot_file(p, v),
+              help="Also draw latency and period against hop latency (11 points from 0 to twice --hop-latency, "
+                   "or to the central controller's compute time if it is 0) into FILE (.png, .svg, .pdf).")
 @output_options
-def command(dof, forms, add_cost, mul_cost, control_law, fmt, output):
-    """Compare every form: per-joint costs, max joint cost, centralized costs, eta_d, speed-up."""
+def command(dof, forms, add_cost, mul_cost, control_law, time_per_unit, hop_latency, per_scalar, topology,
+            plot, fmt, output):
+    """Compare every form: per-joint costs, max joint cost, centralized costs, eta_d, speed-up.
+
+    With any of --time-per-unit, --hop-latency, --per-scalar, --topology or --plot: latency
+    (state sampled to last torque applied) and pipelined period of every form and of the
+    load-balanced schedules, with the best named.
+    """
+    if any(v is not None for v in (time_per_unit, hop_latency, per_scalar, topology, plot)):
+        _timing(dof, forms or FORMS, add_cost, mul_cost, control_law, time_per_unit, hop_latency, per_scalar,
+                topology or "chain", plot, fmt, output)
+        return
     comparison = compare_forms(dof, forms or FORMS, add_cost, mul_cost, control_law)
     title = f"opcount compare: {dof}R planar arm, cost = {add_cost}*adds + {mul_cost}*mults"
     emit(comparison.to_pandas(), comparison.to_dict(), fmt, output, None, comparison.notes, title)
+
+
+def _seconds(param, value):
+    if value is None:
+        return None
+    try:
+        return check_cost_weight(param.name.replace("_", " "), value)
+    except InvalidInputError as exc:
+        raise click.BadParameter(str(exc), param=param) from None
+
+
+def _plot_file(param, value):
+    if value is None:
+        return None
+    from ..timingplot import check_plot_file
+
+    try:
+        return check_plot_file(value)
+    except InvalidInputError as exc:
+        raise click.BadParameter(str(exc), param=param) from None
+
+
+def _timing(dof, forms, add_cost, mul_cost, control_law, time_per_unit, hop_latency, per_scalar, topology,
+            plot, fmt, output):
+    """Latency and period per form (plus the load-balanced schedules); optionally the sweep figure."""
+    from ..timing import TimingModel, compare_timing, time_form, timing_sweep
+
+    model = TimingModel(1 if time_per_unit is None else time_per_unit, hop_latency or 0, per_scalar or 0,
+                        add_cost, mul_cost)
+    comparison = compare_timing(dof, model, topology, forms, control_law)
+    summary = dict(comparison.summary())
+    for objective in ("period", "latency"):
+        info = comparison.extra[f"balanced_{objective}"]
+        summary[f"balanced_{objective}_strategy"] = info["strategy"]
+        if info["bound"] is not None:
+            summary[f"balanced_{objective}_milp_bound"] = info["bound"]
+            summary[f"balanced_{objective}_gap"] = info["gap"]
+            summary[f"balanced_{objective}_heuristic_gap"] = info["heuristic_gap"]
+    title = (f"opcount compare: {dof}R arm on a {topology}, {model.time_per_unit} s/unit, hop {model.hop_latency} s"
+             f" + {model.per_scalar} s/scalar, cost = {add_cost}*adds + {mul_cost}*mults")
+    if plot is not None:
+        top = 2 * model.hop_latency if model.hop_latency else (
+            time_form(dof, "central", model, topology, control_law).latency or 1)
+        grid = [top * k / 10 for k in range(11)]
+        sweep = timing_sweep(dof, grid, model, topology, forms, control_law, balance=True,
+                             progress=lambda xs: track(xs, len(xs), "hop latencies"))
+        from ..timingplot import save_timing_figure, timing_figure
+
+        save_timing_figure(timing_figure(sweep, f"{dof}R arm, {topology}, {model.time_per_unit} s per cost unit"),
+                           plot)
+    emit(comparison.to_pandas(), comparison.to_dict(), fmt, output, summary, comparison.notes, title)
