@@ -22,12 +22,17 @@ Every candidate, including the paper's scheme with correct shared dynamics
 and the ``recursive`` and ``central`` schemes, is priced by the same timing model
 and the best is kept, so the result is never slower than any of them.
 
-For N <= 4 `scipy.optimize.milp` gives a lower bound on the period of every
-single-copy assignment: each processor's load is exact, and each link direction
-is charged one hop latency if anything crosses it plus the per-scalar time of
-every value that must cross (a value computed at p and read at c crosses every
-link between them). The gap between the best schedule and that bound is reported;
-a gap of zero proves the schedule optimal in the model.
+Lower bounds on the period, so that the result comes with a stated gap:
+
+* for every N and every scheme, `simple_period_bound`: ceil(C/N) for the busiest
+  processor, one message per link direction (chain) or per node (bus);
+* for N <= 4, `scipy.optimize.milp` over every single-copy assignment: each
+  processor's load exact, each link direction charged one hop latency if
+  anything crosses it plus the per-scalar time of every value that must cross (a
+  value computed at p and read at c crosses every link between them). Its own
+  assignment is priced as one more candidate.
+
+A gap of zero proves the schedule optimal in the model.
 """
 
 from __future__ import annotations
@@ -52,7 +57,7 @@ from .signals import Signals
 from .timing import TimingModel, TimingResult, time_form, time_plan
 
 __all__ = ["OBJECTIVES", "MILP_MAX_DOF", "Balance", "balance", "sweep_candidates", "list_candidates",
-           "period_bound", "segments_from_nodes"]
+           "period_bound", "simple_period_bound", "segments_from_nodes"]
 
 OBJECTIVES = ("period", "latency")
 MILP_MAX_DOF = 4
@@ -524,6 +529,24 @@ def period_bound(dof: int, model: TimingModel, topology: str = "chain", control_
     return tidy(bound), f"bound only ({res.message})", nodes
 
 
+def simple_period_bound(dof: int, model: TimingModel, topology: str = "chain", control_law: bool = False) -> Real:
+    """A lower bound on the period of every scheme, replicated or not.
+
+    Some controller does at least 1/N of the shared program's work. For N >= 2 every
+    link direction of the chain carries at least one message of at least one scalar
+    (tau_N at K_N reads joint 1's state, tau_1 at K_1 reads joint N's); on a bus every
+    node sends at least one (every other joint's torque reads its state).
+    """
+    total = sum(q_cost(q, model) for q in derive_program(dof, "correct", control_law).quantities) * model.time_per_unit
+    integral = all(isinstance(getattr(model, k), int)
+                   for k in ("time_per_unit", "hop_latency", "per_scalar", "add_cost", "mul_cost"))
+    cpu = -(-total // dof) if integral else total / dof
+    if dof == 1:
+        return cpu
+    message = model.hop_latency + model.per_scalar
+    return max(cpu, message if topology == "chain" else dof * message)
+
+
 # -- the balancer ------------------------------------------------------------------------------
 
 
@@ -588,6 +611,11 @@ def balance(dof: int, model: TimingModel | None = None, topology: str = "chain",
             specs = segments_from_nodes(order, sweep_nodes)
             priced.append(("milp", _price(dof, specs, model, topology, control_law, label),
                            tuple(zip((q.name for q in order), sweep_nodes))))
+    if objective == "period":
+        simple = simple_period_bound(dof, model, topology, control_law)
+        if bound is None or simple > bound:
+            status = "simple bound" + ("" if bound is None else f" (above the MILP's {bound}: {status})")
+            bound = simple
 
     def key(item):
         r = item[1]

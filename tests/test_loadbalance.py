@@ -43,6 +43,11 @@ def test_never_slower_at_the_reported_sizes(dof, hop):
         b = balance(dof, model, objective=objective, exact=False)
         best = min(metric(time_form(dof, f, model), objective) for f in ("cse", "recursive"))
         assert metric(b.timing, objective) <= best
+        if objective == "period":
+            # Proven optimal: no controller can do less than ceil(C/N) of C = 72 N - 53 cost units, and
+            # every link direction carries at least one message (H = 100).
+            floor = math.ceil((72 * dof - 53) / dof) if hop == 0 else 100
+            assert b.bound == floor and b.timing.period == floor and b.gap == 0
 
 
 def test_three_links_free_communication_is_optimal():

@@ -82,7 +82,8 @@ def _timing(dof, forms, add_cost, mul_cost, control_law, time_per_unit, hop_late
         info = comparison.extra[f"balanced_{objective}"]
         summary[f"balanced_{objective}_strategy"] = info["strategy"]
         if info["bound"] is not None:
-            summary[f"balanced_{objective}_milp_bound"] = info["bound"]
+            summary[f"balanced_{objective}_lower_bound"] = info["bound"]
+            summary[f"balanced_{objective}_bound_from"] = info["bound_status"]
             summary[f"balanced_{objective}_gap"] = info["gap"]
             summary[f"balanced_{objective}_heuristic_gap"] = info["heuristic_gap"]
     title = (f"opcount compare: {dof}R arm on a {topology}, {model.time_per_unit} s/unit, hop {model.hop_latency} s"
