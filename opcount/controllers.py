@@ -42,6 +42,7 @@ from .program import Program
 
 __all__ = [
     "CONTROLLERS",
+    "EXTRA_CONTROLLERS",
     "ACCOUNTINGS",
     "PID_OPS",
     "ControllerCost",
@@ -57,6 +58,9 @@ __all__ = [
 ]
 
 CONTROLLERS = ("distributed", "central", "pid", "paper")
+#: Run only when asked for: ``recursive``, the Newton-Euler recursion split along the chain
+#: (`opcount.recursive`, C from `opcount.recursive_codegen`); its delay comes from `opcount.timing`.
+EXTRA_CONTROLLERS = ("recursive",)
 ACCOUNTINGS = ("paper", "honest")
 
 #: One PID joint controller per sample: e, ed (2 adds), I += dt*e (1 add, 1 mult),
@@ -102,13 +106,18 @@ def controller_cost(controller: str, dof: int, accounting: str = "paper",
 
     Counts include the control law (commanded accelerations u_j); sin/cos are not charged.
     """
-    if controller not in CONTROLLERS:
-        raise InvalidInputError(f"unknown controller {controller!r}; choose from {', '.join(CONTROLLERS)}")
+    if controller not in CONTROLLERS + EXTRA_CONTROLLERS:
+        raise InvalidInputError(f"unknown controller {controller!r}; choose from "
+                                f"{', '.join(CONTROLLERS + EXTRA_CONTROLLERS)}")
     if accounting not in ACCOUNTINGS:
         raise InvalidInputError(f"unknown accounting {accounting!r}; choose from {', '.join(ACCOUNTINGS)}")
     if controller == "pid":
         return ControllerCost("pid", accounting, PID_OPS, PID_OPS.cost(add_cost, mul_cost),
                               "one PID joint: 5 adds, 4 mults")
+    if controller == "recursive":  # same under both accountings: the sweeps run one step after another
+        ops = sum((c.ops for c in controller_counts(dof, "recursive", control_law=True)), OpCount(0, 0, 0))
+        return ControllerCost(controller, accounting, ops, ops.cost(add_cost, mul_cost),
+                              "recursive: all 2N steps in sequence (every quantity once)")
     if accounting == "paper":
         if controller == "paper":
             c, cost = _max_joint(controller_counts(dof, "paper", control_law=True), add_cost, mul_cost)
@@ -330,6 +339,11 @@ def make_controller(name: str, arm: PlanarArm, kp, kv, pid_gains=None, backend: 
         if pid_gains is None:
             raise InvalidInputError("pid needs gains (see default_pid_gains)")
         return PIDController(*map(tuple, pid_gains)), None
+    if name == "recursive":
+        from .recursive_codegen import recursive_law
+
+        law, reason = recursive_law(arm, kp, kv, backend)
+        return ModelBasedController(name, law, True, arm.dof), reason
     if name not in CONTROLLERS:
         raise InvalidInputError(f"unknown controller {name!r}; choose from {', '.join(CONTROLLERS)}")
     law, reason = make_law(arm, "paper" if name == "paper" else "cse", kp, kv, backend)

@@ -31,6 +31,7 @@ from .arm import PlanarArm
 from .controllers import (
     ACCOUNTINGS,
     CONTROLLERS,
+    EXTRA_CONTROLLERS,
     controller_cost,
     default_pid_gains,
     make_controller,
@@ -156,6 +157,10 @@ class Timing:
         Sampling period (> 0) and delay (>= 0) for every controller; None: from the cost.
     add_cost, mul_cost : number
         Weights of an addition and a multiplication.
+    hop_latency : float
+        Seconds per message hop, for the ``recursive`` controller only: its T_d is the latency
+        of `opcount.timing` (both sweeps in sequence plus 2(N-1) hops); the others' T_d stays
+        their compute time.
     """
 
     accounting: str = "paper"
@@ -164,6 +169,7 @@ class Timing:
     td: float | None = None
     add_cost: float | int = 1
     mul_cost: float | int = 4
+    hop_latency: float = 0.0
 
     def __post_init__(self) -> None:
         if self.accounting not in ACCOUNTINGS:
@@ -174,11 +180,24 @@ class Timing:
             raise InvalidInputError(f"sampling period T_s must be > 0, got {self.ts}")
         if self.td is not None and not (math.isfinite(self.td) and self.td >= 0):
             raise InvalidInputError(f"delay T_d must be >= 0, got {self.td}")
+        if not (math.isfinite(self.hop_latency) and self.hop_latency >= 0):
+            raise InvalidInputError(f"hop latency must be >= 0, got {self.hop_latency}")
 
     def resolve(self, controller: str, dof: int) -> tuple[float, float, float | int, str]:
         """(T_s, T_d, cost, basis of the cost) for `controller`."""
         c = controller_cost(controller, dof, self.accounting, self.add_cost, self.mul_cost)
         td = c.cost * self.time_per_unit if self.td is None else self.td
+        if controller == "recursive" and self.td is None:
+            from .timing import TimingModel, time_form
+
+            model = TimingModel(self.time_per_unit, self.hop_latency, 0, self.add_cost, self.mul_cost)
+            r = time_form(dof, "recursive", model, "chain", control_law=True)
+            # the critical path: its compute (the cost above) plus its messages' time
+            tasks = r.plan.by_name
+            td = r.critical_compute * self.time_per_unit + sum(
+                model.duration(tasks[n]) for n in r.critical_path if tasks[n].kind == "message")
+            c = replace(c, basis=f"{c.basis}, {r.rounds} hops of {self.hop_latency:g} s "
+                                 f"(timing model; pipelined period {r.period:g} s)")
         ts = td if self.ts is None else self.ts
         if not ts > 0:
             raise InvalidInputError(
@@ -457,8 +476,9 @@ def simulate(scenario: Scenario, controllers: Sequence[str] = CONTROLLERS, timin
     if not controllers:
         raise InvalidInputError("no controller to simulate")
     for name in controllers:
-        if name not in CONTROLLERS:
-            raise InvalidInputError(f"unknown controller {name!r}; choose from {', '.join(CONTROLLERS)}")
+        if name not in CONTROLLERS + EXTRA_CONTROLLERS:
+            raise InvalidInputError(f"unknown controller {name!r}; choose from "
+                                    f"{', '.join(CONTROLLERS + EXTRA_CONTROLLERS)}")
     if not (math.isfinite(plant_step) and plant_step > 0):
         raise InvalidInputError(f"plant step must be > 0, got {plant_step}")
     if not (divergence_limit > 0):

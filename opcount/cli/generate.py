@@ -30,9 +30,15 @@ def command(dof, out, form, masses, lengths, gravity, params, bake_params, force
     """
     if dof is None and not (masses or lengths or params):
         raise click.UsageError("give --dof N (or arm parameters that fix N)")
+    if form == "recursive" and bake_params:
+        raise click.BadParameter("form 'recursive' reads its parameters at run time; drop --bake-params",
+                                 param_hint="'--bake-params'")
     arm = arm_from_options(dof, masses, lengths, gravity, params)
     if bake_params and not (masses or lengths or params or gravity):
         note(f"baking the default arm: masses {list(arm.masses)}, lengths {list(arm.lengths)}, g {arm.gravity}")
+    if form == "recursive":
+        _recursive(arm, out, force, add_cost, mul_cost)
+        return
     try:
         check_generated_form(form)
     except InvalidInputError as exc:
@@ -44,4 +50,17 @@ def command(dof, out, form, masses, lengths, gravity, params, bake_params, force
     path = write_generated(code, out, force=force)
     frame = code.to_pandas()[["function", "adds", "mults", "trig", "cost", "control_adds", "control_mults"]]
     title = f"opcount generate: {code.dof}R planar arm, form '{form}', {len(code.files)} files in {path}"
+    emit(frame, code.to_dict(), "table", None, notes=code.notes, title=title)
+
+
+def _recursive(arm, out, force, add_cost, mul_cost):
+    """Form 'recursive': a forward and a backward step per joint (`opcount.recursive_codegen`)."""
+    from ..recursive_codegen import generate_recursive, remove_other_layout
+
+    code = generate_recursive(arm.dof, add_cost, mul_cost,
+                              progress=lambda items, total: track(items, total, "generating joint controllers"))
+    path = write_generated(code, out, force=force)
+    remove_other_layout(path)
+    frame = code.to_pandas()[["function", "adds", "mults", "trig", "cost", "control_adds", "control_mults"]]
+    title = f"opcount generate: {code.dof}R planar arm, form 'recursive', {len(code.files)} files in {path}"
     emit(frame, code.to_dict(), "table", None, notes=code.notes, title=title)

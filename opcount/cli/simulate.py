@@ -72,14 +72,15 @@ def _vec(name, help_text):
 @click.command("simulate")
 @dof_option(required=False)
 @arm_options
-@click.option("--controller", "-c", "controllers", type=click.Choice(list(_CONTROLLERS)), multiple=True,
-              help="Controller to run; repeat for several (default: all four).")
+@click.option("--controller", "-c", "controllers", type=click.Choice([*_CONTROLLERS, "recursive"]), multiple=True,
+              help="Controller to run; repeat for several (default: all four; 'recursive' on request).")
 @_num("--duration", "10", "Simulated time in s.")
 @click.option("--accounting", type=click.Choice(["paper", "honest"]), default="paper", show_default=True,
               help="paper: tree per joint, central pays the sum (C_Tc); honest: cse per joint vs central form.")
 @_num("--time-per-unit", "1e-6", "Seconds per cost unit: T_d = cost x this (unless --td).")
 @_num("--ts", None, "Sampling period T_s in s for every controller (default: T_s = T_d).")
 @_num("--td", None, "Computation delay T_d in s for every controller (default: from the cost).")
+@_num("--hop-latency", "0", "Seconds per message hop in the recursive controller's delay (timing model).")
 @cost_options
 @_vec("--kp", "Position gain(s) of the model-based law, 1/s^2 (default 100).")
 @_vec("--kv", "Velocity gain(s), 1/s (default 2*sqrt(kp): critically damped).")
@@ -106,9 +107,9 @@ def _vec(name, help_text):
               help="Comma-separated times per unit: one run each, RMS error against the delay.")
 @output_options
 def command(dof, masses, lengths, gravity, params, controllers, duration, accounting, time_per_unit, ts, td,
-            add_cost, mul_cost, kp, kv, amplitude, frequency, phase, offset, initial_error, initial_rate_error,
-            pid_kp, pid_kv, pid_ki, plant_step, backend, divergence_limit, csv_path, csv_step, plot_path, sweep,
-            fmt, output):
+            hop_latency, add_cost, mul_cost, kp, kv, amplitude, frequency, phase, offset, initial_error,
+            initial_rate_error, pid_kp, pid_kv, pid_ki, plant_step, backend, divergence_limit, csv_path, csv_step,
+            plot_path, sweep, fmt, output):
     """Simulate the arm under each controller, sampled every T_s, torques applied T_d later.
 
     Defaults: the paper's 3R arm, each joint following 0.5 sin(2 pi 0.2 t) rad for 10 s,
@@ -134,7 +135,9 @@ def command(dof, masses, lengths, gravity, params, controllers, duration, accoun
     scenario = sim.default_scenario(arm, duration, trajectory=trajectory, pid_gains=pid, kv=kv,
                                     **given(kp=kp, initial_error=initial_error,
                                             initial_rate_error=initial_rate_error))
-    timing = sim.Timing(accounting, time_per_unit, ts, td, add_cost, mul_cost)
+    if hop_latency < 0:
+        raise click.BadParameter(f"must be >= 0, got {hop_latency:g}", param_hint="'--hop-latency'")
+    timing = sim.Timing(accounting, time_per_unit, ts, td, add_cost, mul_cost, hop_latency)
     names = tuple(dict.fromkeys(controllers)) or _CONTROLLERS
     if sweep is not None:
         result = sim.sweep_time_per_unit(scenario, sweep, names, timing, plant_step, backend, divergence_limit,
