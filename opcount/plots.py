@@ -2,29 +2,24 @@
 done right), and the distribution effectiveness eta_d against N.
 
 Figures are built on `matplotlib.figure.Figure` with the Agg canvas, never through
-pyplot, so importing this module changes no global matplotlib state. Files are PNG or
-SVG, chosen by the suffix, and written atomically.
+pyplot, so importing this module changes no global matplotlib state. Files are PNG, SVG or
+PDF, chosen by the suffix, and written atomically (`opcount.figures`).
 """
 
 from __future__ import annotations
 
-import io
 from collections.abc import Sequence
-from pathlib import Path
 
 import numpy as np
-from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 
 from .costfit import FitComparison
 from .errors import InvalidInputError
-from .export import check_writable, write_atomic
+from .figures import PLOT_FORMATS, check_plot_path, new_figure, save_figure
 from .sweep import QUANTITIES, SweepResult
 
 __all__ = ["PLOT_FORMATS", "check_plot_path", "figure_counts", "figure_eta", "save_figure"]
-
-PLOT_FORMATS = {".png": "png", ".svg": "svg"}
 
 _AXES = {
     "n_arith": ("N_Arith (operations per control cycle)", "Arithmetic operations, all controllers"),
@@ -32,14 +27,6 @@ _AXES = {
 }
 _X_LABEL = "N (degrees of freedom)"
 _MODEL_STYLE = {"polynomial": "--", "exponential": ":"}
-
-
-def check_plot_path(path: str | Path) -> Path:
-    """A writable path ending in .png or .svg; checked before any work is done."""
-    path = Path(path)
-    if path.suffix.lower() not in PLOT_FORMATS:
-        raise InvalidInputError(f"plot file {path} must end in .png or .svg")
-    return check_writable(path)
 
 
 def _colours(forms: Sequence[str]) -> dict[str, str]:
@@ -68,8 +55,7 @@ def figure_counts(result: SweepResult, fits: Sequence[FitComparison] = (), log: 
     for q in quantities:
         if q not in QUANTITIES:
             raise InvalidInputError(f"unknown quantity {q!r}; choose from {', '.join(QUANTITIES)}")
-    fig = Figure(figsize=(6.4 * len(quantities), 4.8), layout="constrained")
-    FigureCanvasAgg(fig)
+    fig = new_figure(6.4 * len(quantities), 4.8, layout="constrained")
     colours = _colours(result.forms)
     grid = np.linspace(min(result.dofs), max(result.dofs), 200)
     axes = fig.subplots(1, len(quantities), squeeze=False)[0]
@@ -128,8 +114,7 @@ def _legend_handles(forms, colours, fits) -> list[Line2D]:
 
 def figure_eta(result: SweepResult) -> Figure:
     """eta_d = (C_Tc / N) / max_i C_Ti against N, one line per form (1 is an even split)."""
-    fig = Figure(figsize=(6.4, 4.8), layout="constrained")
-    FigureCanvasAgg(fig)
+    fig = new_figure(6.4, 4.8, layout="constrained")
     ax = fig.add_subplot()
     colours = _colours(result.forms)
     for form in result.forms:
@@ -143,11 +128,3 @@ def figure_eta(result: SweepResult) -> Figure:
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize="small")
     return fig
-
-
-def save_figure(fig: Figure, path: str | Path) -> Path:
-    """Write `fig` as PNG or SVG (from the suffix) atomically; returns the path."""
-    path = check_plot_path(path)
-    buf = io.BytesIO()
-    fig.savefig(buf, format=PLOT_FORMATS[path.suffix.lower()], dpi=120)
-    return write_atomic(path, buf.getvalue())

@@ -6,39 +6,20 @@
 * `sweep_figure`: RMS tracking error against the computation delay T_d and against the time per
   cost unit, one line per controller.
 
-`save_figure` renders to bytes in the format the file name asks for and writes atomically.
+`save_figure` (from `opcount.figures`) renders in the format the file name asks for, atomically.
 """
 
 from __future__ import annotations
 
-import io
-from pathlib import Path
-
 import numpy as np
 
-from .errors import InvalidInputError
-from .export import check_writable, write_atomic
+from .figures import PLOT_FORMATS, check_plot_path, new_figure, save_figure
 
 __all__ = ["PLOT_FORMATS", "check_plot_path", "tracking_figure", "sweep_figure", "save_figure"]
 
-PLOT_FORMATS = ("png", "svg", "pdf")
-
-
-def check_plot_path(path: str | Path) -> Path:
-    """`path` if it ends in .png, .svg or .pdf and can be written, else `InvalidInputError`
-    (checked before any simulation is run)."""
-    if Path(path).suffix.lower().lstrip(".") not in PLOT_FORMATS:
-        raise InvalidInputError(f"plot file {path}: use a .png, .svg or .pdf name")
-    return check_writable(path)
-
 
 def _figure(width: float, height: float):
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
-    fig = Figure(figsize=(width, height), layout="constrained")
-    FigureCanvasAgg(fig)
-    return fig
+    return new_figure(width, height, layout="constrained")
 
 
 def tracking_figure(result, step: float = 1e-3):
@@ -118,11 +99,3 @@ def sweep_figure(sweep):
     fig.suptitle(f"{sweep.scenario.arm.dof}R arm, accounting '{sweep.timing.accounting}' (x: diverged)",
                  fontsize=10)
     return fig
-
-
-def save_figure(fig, path: str | Path) -> Path:
-    """Render `fig` in the format of `path`'s extension and write it atomically."""
-    fmt = check_plot_path(path).suffix.lower().lstrip(".")
-    buf = io.BytesIO()
-    fig.savefig(buf, format=fmt, dpi=100)
-    return write_atomic(path, buf.getvalue())

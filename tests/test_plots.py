@@ -72,7 +72,7 @@ def test_png_and_svg_files(swept, fits, tmp_path):
 
 
 def test_bad_plot_paths_leave_files_alone(swept, tmp_path):
-    keep = tmp_path / "keep.pdf"
+    keep = tmp_path / "keep.jpg"  # a format the plots do not write
     keep.write_text("precious")
     for bad in (keep, tmp_path / "x", tmp_path / "missing" / "x.png", tmp_path):
         with pytest.raises(InvalidInputError):

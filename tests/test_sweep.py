@@ -194,7 +194,7 @@ def test_cli_sweep_fit(run):
     ["--dof", "6..2"], ["--dof", "0..3"], ["--dof", "a..b"], ["--dof", f"2..{MAX_DOF + 1}"], ["--dof", ""],
     ["--dof", "2..4", "--form", "nope"], ["--dof", "2..4", "--holdout", "5..6"],
     ["--dof", "2..4", "--log"], ["--dof", "2..6", "--fit", "--holdout", "5..8"],
-    ["--dof", "2..4", "--plot", "out.pdf"], ["--dof", "2..4", "--output", "no/such/dir/x.csv"],
+    ["--dof", "2..4", "--plot", "out.jpg"], ["--dof", "2..4", "--output", "no/such/dir/x.csv"],
 ])
 def test_cli_bad_input_one_line_exit_2(run, args):
     res = run("sweep", *args)

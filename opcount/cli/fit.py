@@ -29,7 +29,7 @@ __all__ = ["command"]
 @forms_option
 @cost_options
 @click.option("--control-law", is_flag=True, help="Count the control law of Eq. 4, not the dynamics alone.")
-@plot_option("--plot", "PNG or SVG (by suffix): the counts and the fitted curves against N.")
+@plot_option("--plot", "PNG, SVG or PDF (by suffix): the counts and the fitted curves against N.")
 @click.option("--log", is_flag=True, help="Logarithmic y axes in --plot.")
 @output_options
 def command(dofs, holdout, degree, quantity, forms, add_cost, mul_cost, control_law, plot, log, fmt, output):

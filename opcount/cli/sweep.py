@@ -134,8 +134,8 @@ def _with_fits(frame: pd.DataFrame, fits: list[FitComparison]) -> pd.DataFrame:
 @click.option("--control-law", is_flag=True, help="Count the control law of Eq. 4, not the dynamics alone.")
 @click.option("--fit", "do_fit", is_flag=True, help="Also fit cost models (see `opcount fit`) on --dof.")
 @fit_options(holdout_default=None)
-@plot_option("--plot", "PNG or SVG (by suffix): operations and cost against N per form, with any fits.")
-@plot_option("--eta-plot", "PNG or SVG (by suffix): eta_d against N per form.")
+@plot_option("--plot", "PNG, SVG or PDF (by suffix): operations and cost against N per form, with any fits.")
+@plot_option("--eta-plot", "PNG, SVG or PDF (by suffix): eta_d against N per form.")
 @click.option("--log", is_flag=True, help="Logarithmic y axes in --plot.")
 @output_options
 def command(dofs, forms, add_cost, mul_cost, control_law, do_fit, holdout, degree, quantity, plot, eta_plot,
