@@ -18,7 +18,7 @@ import pandas as pd
 
 from .errors import InvalidInputError
 
-__all__ = ["FORMATS", "to_markdown", "to_csv", "to_json", "write_atomic", "check_writable"]
+__all__ = ["FORMATS", "format_cell", "to_markdown", "to_csv", "to_json", "write_atomic", "check_writable"]
 
 FORMATS = ("table", "markdown", "csv", "json")
 
@@ -40,7 +40,8 @@ def to_json(document: Mapping) -> str:
     return json.dumps(_clean(dict(document)), indent=2) + "\n"
 
 
-def _fmt(value) -> str:
+def format_cell(value) -> str:
+    """How a table cell prints: None as a dash, floats to 4 significant digits."""
     if value is None:
         return "-"
     if isinstance(value, float):
@@ -50,9 +51,9 @@ def _fmt(value) -> str:
 
 def to_markdown(frame: pd.DataFrame, summary: Mapping | None = None, notes=()) -> str:
     """A GitHub Markdown table, then the summary as a two-column table."""
-    text = frame.map(_fmt).to_markdown(index=False, disable_numparse=True) + "\n"
+    text = frame.map(format_cell).to_markdown(index=False, disable_numparse=True) + "\n"
     if summary:
-        rows = pd.DataFrame({"quantity": list(summary), "value": [_fmt(v) for v in summary.values()]})
+        rows = pd.DataFrame({"quantity": list(summary), "value": [format_cell(v) for v in summary.values()]})
         text += "\n" + rows.to_markdown(index=False, disable_numparse=True) + "\n"
     for note in notes:
         text += f"\n> note: {note}\n"

@@ -4,20 +4,6 @@ import json
 
 import pandas as pd
 import pytest
-from click.testing import CliRunner
-
-from opcount.cli import cli
-
-
-@pytest.fixture
-def run(tmp_path, monkeypatch):
-    monkeypatch.chdir(tmp_path)
-    runner = CliRunner()
-
-    def _run(*args):
-        return runner.invoke(cli, list(args), catch_exceptions=False)
-
-    return _run
 
 
 def test_json_latency_and_period_per_form(run):

@@ -6,11 +6,9 @@ import math
 import numpy as np
 import pandas as pd
 import pytest
-from click.testing import CliRunner
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from opcount.cli import cli
 from opcount.cli import sweep as cli_sweep
 from opcount.costfit import (
     DEFAULT_DEGREE,
@@ -24,17 +22,6 @@ from opcount.errors import InvalidInputError
 from opcount.sweep import sweep
 
 EQ3 = (2605, 3424, 1676.9, 370.5, 35.583)  # the paper's Eq. 3, ascending powers
-
-
-@pytest.fixture
-def run(tmp_path, monkeypatch):
-    monkeypatch.chdir(tmp_path)
-    runner = CliRunner()
-
-    def _run(*args):
-        return runner.invoke(cli, list(args), catch_exceptions=False)
-
-    return _run
 
 
 @pytest.fixture(scope="module")

@@ -4,30 +4,17 @@ import json
 
 import pandas as pd
 import pytest
-from click.testing import CliRunner
 from hypothesis import given
 from hypothesis import strategies as st
 from oracles import naive_count
 
 from opcount import MAX_DOF, analyze
-from opcount.cli import cli
 from opcount.errors import InvalidInputError
 from opcount.forms import FORMS
 from opcount.newton_euler import derive_program
 from opcount.sweep import SWEEP_COLUMNS, parse_dof_range, sweep
 
 TABLE2 = {2: 0.64, 3: 0.66, 4: 0.69, 5: 0.72, 6: 0.75}  # the paper's Table 2
-
-
-@pytest.fixture
-def run(tmp_path, monkeypatch):
-    monkeypatch.chdir(tmp_path)
-    runner = CliRunner()
-
-    def _run(*args):
-        return runner.invoke(cli, list(args), catch_exceptions=False)
-
-    return _run
 
 
 # --- ranges ------------------------------------------------------------------------------------

@@ -7,8 +7,9 @@ import click
 from ..analysis import check_cost_weight
 from ..comparison import compare_forms
 from ..errors import InvalidInputError
+from ..figures import check_plot_path
 from ..forms import FORMS
-from .options import cost_options, dof_option, output_options
+from .options import checked, cost_options, dof_option, output_options
 from .render import emit, track
 
 __all__ = ["command"]
@@ -28,7 +29,7 @@ __all__ = ["command"]
               help="Extra seconds per scalar in a message (default 0).")
 @click.option("--topology", type=click.Choice(["chain", "bus"]), default=None,
               help="Controller network: neighbour links along the chain, or one shared bus (default chain).")
-@click.option("--plot", type=str, default=None, callback=lambda c, p, v: _plot_file(p, v),
+@click.option("--plot", type=str, default=None, callback=checked(check_plot_path),
               help="Also draw latency and period against hop latency (11 points from 0 to twice --hop-latency, "
                    "or to the central controller's compute time if it is 0) into FILE (.png, .svg, .pdf).")
 @output_options
@@ -54,17 +55,6 @@ def _seconds(param, value):
         return None
     try:
         return check_cost_weight(param.name.replace("_", " "), value)
-    except InvalidInputError as exc:
-        raise click.BadParameter(str(exc), param=param) from None
-
-
-def _plot_file(param, value):
-    if value is None:
-        return None
-    from ..timingplot import check_plot_file
-
-    try:
-        return check_plot_file(value)
     except InvalidInputError as exc:
         raise click.BadParameter(str(exc), param=param) from None
 

@@ -17,6 +17,7 @@ __all__ = [
     "form_option",
     "cost_options",
     "output_options",
+    "checked",
     "arm_options",
     "arm_from_options",
     "parse_float_list",
@@ -66,13 +67,22 @@ def cost_options(f):
     return f
 
 
-def _output(ctx, param, value):
-    if value is None:
-        return None
-    try:
-        return check_writable(value)
-    except InvalidInputError as exc:
-        raise click.BadParameter(str(exc), param=param) from None
+def checked(check):
+    """A click callback that applies a core validator to a given value (None passes):
+    its `InvalidInputError` becomes the option's one-line usage error."""
+
+    def callback(ctx, param, value):
+        if value is None:
+            return None
+        try:
+            return check(value)
+        except InvalidInputError as exc:
+            raise click.BadParameter(str(exc), param=param) from None
+
+    return callback
+
+
+_output = checked(check_writable)
 
 
 def output_options(f):

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import io
-import math
 import sys
 from collections.abc import Mapping
 from pathlib import Path
@@ -13,7 +12,7 @@ import pandas as pd
 from rich.console import Console
 from rich.table import Table
 
-from ..export import to_csv, to_json, to_markdown, write_atomic
+from ..export import format_cell, to_csv, to_json, to_markdown, write_atomic
 
 __all__ = ["emit", "note", "track"]
 
@@ -23,28 +22,20 @@ def note(text: str) -> None:
     click.echo(f"note: {text}", err=True)
 
 
-def _cell(value) -> str:
-    if value is None:
-        return "-"
-    if isinstance(value, float):
-        return f"{value:.4g}" if math.isfinite(value) else str(value)
-    return str(value)
-
-
 def _rich(frame: pd.DataFrame, summary: Mapping | None, title: str, console: Console) -> None:
     table = Table(title=title, title_justify="left")
     for col in frame.columns:
         text_column = col in ("joint", "form", "term", "expression", "quantity")
         table.add_column(str(col), justify="left" if text_column else "right", overflow="fold")
     for record in frame.itertuples(index=False):
-        table.add_row(*(_cell(v) for v in record))
+        table.add_row(*(format_cell(v) for v in record))
     console.print(table)
     if summary:
         extra = Table(show_header=False, box=None)
         extra.add_column(style="bold")
         extra.add_column(justify="right", overflow="fold")
         for key, value in summary.items():
-            extra.add_row(key, _cell(value))
+            extra.add_row(key, format_cell(value))
         console.print(extra)
 
 

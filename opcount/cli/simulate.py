@@ -7,7 +7,17 @@ import math
 import click
 
 from ..errors import InvalidInputError
-from .options import arm_from_options, arm_options, cost_options, dof_option, output_options, parse_float_list
+from ..export import check_writable
+from ..figures import check_plot_path
+from .options import (
+    arm_from_options,
+    arm_options,
+    checked,
+    cost_options,
+    dof_option,
+    output_options,
+    parse_float_list,
+)
 from .render import emit, track
 
 __all__ = ["command"]
@@ -38,26 +48,8 @@ def _list(ctx, param, value):
         raise click.BadParameter(str(exc), param=param) from None
 
 
-def _writable(ctx, param, value):
-    if value is None:
-        return None
-    from ..export import check_writable
-
-    try:
-        return check_writable(value)
-    except InvalidInputError as exc:
-        raise click.BadParameter(str(exc), param=param) from None
-
-
-def _plot_path(ctx, param, value):
-    if value is None:
-        return None
-    from ..simplots import check_plot_path
-
-    try:
-        return check_plot_path(value)
-    except InvalidInputError as exc:
-        raise click.BadParameter(str(exc), param=param) from None
+_writable = checked(check_writable)
+_plot_path = checked(check_plot_path)
 
 
 def _num(name, default, help_text):

@@ -8,9 +8,10 @@ import click
 import pandas as pd
 
 from ..errors import InvalidInputError
+from ..figures import check_plot_path
 from ..forms import FORMS
 from ..sweep import QUANTITIES, SweepResult, check_forms, parse_dof_range, sweep
-from .options import cost_options, output_options
+from .options import checked, cost_options, output_options
 from .render import emit, note, track
 
 if TYPE_CHECKING:
@@ -47,15 +48,7 @@ def forms_option(f):
                         help="Form to sweep; repeat for several, or 'all'.")(f)
 
 
-def _plot(ctx, param, value):
-    if value is None:
-        return None
-    from ..plots import check_plot_path
-
-    try:
-        return check_plot_path(value)
-    except InvalidInputError as exc:
-        raise click.BadParameter(str(exc), param=param) from None
+_plot = checked(check_plot_path)
 
 
 def plot_option(name: str, help_text: str):
