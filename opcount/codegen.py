@@ -42,7 +42,6 @@ multiplication) and those counts go in the headers, next to the symbolic ones.
 from __future__ import annotations
 
 import os
-import re
 import shutil
 import tempfile
 from collections import Counter
@@ -514,7 +513,6 @@ def _messages(dof: int) -> dict:
 
 # --- writing --------------------------------------------------------------------------------------
 
-_JOINT_FILE = re.compile(r"joint_(\d+)\.c")
 
 
 def write_generated(code: GeneratedCode, out: str | Path, force: bool = False) -> Path:
@@ -523,8 +521,10 @@ def write_generated(code: GeneratedCode, out: str | Path, force: bool = False) -
     A missing `out` is created by renaming a fully written temporary folder (made
     next to it) into place. An existing empty folder is filled the same way. An
     existing non-empty folder is refused unless `force`; then every file is
-    replaced atomically and only stale ``joint_<k>.c`` files of an earlier
-    generation (k > N, starting with opcount's marker) are removed.
+    replaced atomically, and the files of an earlier generation that this one does not
+    write (they carry opcount's marker: a ``joint_<k>.c`` with k > N, or another layout's
+    ``chain.c``/``central.c``) are removed, so the folder builds. Files without the marker
+    are never touched.
     """
     out = Path(out)
     parent = out.parent if str(out.parent) else Path(".")
@@ -552,8 +552,7 @@ def write_generated(code: GeneratedCode, out: str | Path, force: bool = False) -
         for name in code.files:
             os.replace(tmp / name, out / name)
         for path in out.iterdir():
-            m = _JOINT_FILE.fullmatch(path.name)
-            if m and int(m.group(1)) > code.dof and path.is_file() and _is_ours(path):
+            if path.name not in code.files and path.is_file() and _is_ours(path):
                 path.unlink()
         return out
     except OSError as exc:

@@ -40,7 +40,7 @@ from .cprinter import ArmCPrinter
 from .newton_euler import ArmSymbols
 from .recursive import Step, recursive_scheme
 
-__all__ = ["generate_recursive", "RecursiveLibrary", "load_recursive", "recursive_law", "remove_other_layout"]
+__all__ = ["generate_recursive", "RecursiveLibrary", "load_recursive", "recursive_law"]
 
 _STEM_FIELD = {"q": "q", "qd": "qd", "q_des": "q_des", "qd_des": "qd_des", "qdd_des": "qdd_des"}
 
@@ -277,23 +277,3 @@ def recursive_law(arm, kp: Sequence[float], kv: Sequence[float], backend: str = 
         return run_recursive_control(arm, q, qd, q_des, qd_des, qdd_des, kp, kv).tolist()
 
     return ControlLaw("recursive", "python", lambda i, *x: py_joints(*x)[i - 1], py_joints, py_joints), reason
-
-
-def remove_other_layout(folder: str | Path) -> list[str]:
-    """After writing recursive code over an earlier `cse`/`paper` generation (``--force``), delete
-    that generation's central.c, messages.c and messages.h if opcount wrote them: they would not
-    compile against the recursive opcount_arm.h. Returns the names removed."""
-    from .codegen import MARKER
-
-    removed = []
-    for name in ("central.c", "messages.c", "messages.h"):
-        path = Path(folder) / name
-        try:
-            with path.open(encoding="utf-8", errors="replace") as fh:
-                ours = MARKER in fh.read(200)
-        except OSError:
-            continue
-        if ours and path.is_file():
-            path.unlink()
-            removed.append(name)
-    return removed

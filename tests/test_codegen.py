@@ -405,6 +405,23 @@ def test_cli_writes_files_and_refuses_non_empty_folder(tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["arm"]
 
 
+def test_force_across_layouts_leaves_a_folder_that_builds(tmp_path):
+    # recursive -> cse -> recursive: each time only the current layout's files remain (plus the user's).
+    out = tmp_path / "arm"
+    runner = CliRunner()
+    assert runner.invoke(cli, ["generate", "--dof", "3", "--form", "recursive", "--out", str(out)]).exit_code == 0
+    (out / "notes.txt").write_text("mine")
+    for form, gone, there in (("cse", "chain.c", "central.c"), ("recursive", "central.c", "chain.c")):
+        result = runner.invoke(cli, ["generate", "--dof", "3", "--form", form, "--out", str(out), "--force"])
+        assert result.exit_code == 0, result.output
+        assert not (out / gone).exists() and (out / there).exists()
+        assert (out / "notes.txt").read_text() == "mine"
+        sources = sorted(str(p) for p in out.glob("*.c"))
+        subprocess.run(["gcc", "-std=c99", "-Wall", "-Werror", "-c", *sources], cwd=tmp_path, check=True)
+        for obj in tmp_path.glob("*.o"):
+            obj.unlink()
+
+
 def test_cli_fills_an_existing_empty_folder(tmp_path):
     (tmp_path / "empty").mkdir()
     result = CliRunner().invoke(cli, ["generate", "--dof", "1", "--out", str(tmp_path / "empty")])

@@ -55,12 +55,11 @@ def command(dof, out, form, masses, lengths, gravity, params, bake_params, force
 
 def _recursive(arm, out, force, add_cost, mul_cost):
     """Form 'recursive': a forward and a backward step per joint (`opcount.recursive_codegen`)."""
-    from ..recursive_codegen import generate_recursive, remove_other_layout
+    from ..recursive_codegen import generate_recursive
 
     code = generate_recursive(arm.dof, add_cost, mul_cost,
                               progress=lambda items, total: track(items, total, "generating joint controllers"))
     path = write_generated(code, out, force=force)
-    remove_other_layout(path)
     frame = code.to_pandas()[["function", "adds", "mults", "trig", "cost", "control_adds", "control_mults"]]
     title = f"opcount generate: {code.dof}R planar arm, form 'recursive', {len(code.files)} files in {path}"
     emit(frame, code.to_dict(), "table", None, notes=code.notes, title=title)
