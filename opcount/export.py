@@ -73,30 +73,48 @@ def to_csv(frame: pd.DataFrame, summary: Mapping | None = None, notes=()) -> str
 
 
 def check_writable(path: str | Path) -> Path:
-    """Fail early, before any work, if `path` cannot be written."""
-    path = Path(path)
+    """Fail early, before any work, if `path` cannot be written; return the file to replace.
+
+    A symlink is followed (the link stays, its target is replaced). Anything that exists and is
+    not a regular file (a folder, a device such as /dev/null, a pipe) is refused: replacing it by
+    rename would destroy it.
+    """
+    given = Path(path)
+    path = Path(os.path.realpath(given)) if given.is_symlink() else given
     parent = path.parent if str(path.parent) else Path(".")
     if path.is_dir():
-        raise InvalidInputError(f"cannot write {path}: it is a directory")
+        raise InvalidInputError(f"cannot write {given}: it is a directory")
+    if path.exists() and not path.is_file():
+        raise InvalidInputError(f"cannot write {given}: not a regular file (opcount replaces only regular files)")
     if not parent.is_dir():
-        raise InvalidInputError(f"cannot write {path}: folder {parent} does not exist")
+        raise InvalidInputError(f"cannot write {given}: folder {parent} does not exist")
     if not os.access(parent, os.W_OK) or (path.exists() and not os.access(path, os.W_OK)):
-        raise InvalidInputError(f"cannot write {path}: permission denied")
+        raise InvalidInputError(f"cannot write {given}: permission denied")
+    try:  # os.access does not see read-only mounts or /proc: create (and drop) a file to be sure
+        fd, probe = tempfile.mkstemp(dir=parent, prefix=f".{path.name}.", suffix=".probe")
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as exc:
+        raise InvalidInputError(f"cannot write {given}: {exc.strerror or exc}") from None
     return path
 
 
 def write_atomic(path: str | Path, data: str | bytes) -> Path:
-    """Write via a temporary file in the same folder and rename: never a partial file."""
+    """Write via a temporary file in the same folder and rename: never a partial file.
+    An existing file keeps its permission bits; a new one gets 0644."""
+    given = path
     path = check_writable(path)
     mode = "wb" if isinstance(data, bytes) else "w"
-    fd, tmp = tempfile.mkstemp(dir=path.parent or ".", prefix=f".{path.name}.", suffix=".tmp")
+    tmp = None
     try:
+        perms = path.stat().st_mode & 0o7777 if path.exists() else 0o644
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
         with os.fdopen(fd, mode, **({} if mode == "wb" else {"encoding": "utf-8"})) as fh:
             fh.write(data)
-        os.chmod(tmp, 0o644)
+        os.chmod(tmp, perms)
         os.replace(tmp, path)
     except OSError as exc:
-        if os.path.exists(tmp):
+        if tmp is not None and os.path.exists(tmp):
             os.unlink(tmp)
-        raise InvalidInputError(f"cannot write {path}: {exc.strerror or exc}") from None
+        raise InvalidInputError(f"cannot write {given}: {exc.strerror or exc}") from None
     return path

@@ -25,6 +25,7 @@ error by step halving.
 
 from __future__ import annotations
 
+import atexit
 import hashlib
 import math
 import os
@@ -69,11 +70,35 @@ class _CPrinter(C99CodePrinter):
 
 
 def cache_dir() -> Path:
-    """Where the compiled plant libraries are kept: $OPCOUNT_CACHE, else a per-user temp folder."""
+    """Where the compiled plant libraries are kept: $OPCOUNT_CACHE, else $XDG_CACHE_HOME/opcount
+    (~/.cache/opcount). The folder is made private (0700); a default folder that is not ours or
+    that others can write is not trusted (a library loaded from it runs in this process), and a
+    fresh private temporary folder is used instead."""
     env = os.environ.get("OPCOUNT_CACHE")
-    base = Path(env) if env else Path(tempfile.gettempdir()) / f"opcount-cache-{os.getuid()}"
-    base.mkdir(parents=True, exist_ok=True)
-    return base
+    if env:
+        base = Path(env)
+        base.mkdir(parents=True, exist_ok=True)
+        return base
+    xdg = os.environ.get("XDG_CACHE_HOME")
+    base = (Path(xdg) if xdg else Path.home() / ".cache") / "opcount"
+    try:
+        base.mkdir(parents=True, exist_ok=True, mode=0o700)
+        info = base.stat()
+        if info.st_uid == os.getuid() and not info.st_mode & 0o022:
+            return base
+    except OSError:
+        pass
+    return _private_temp()
+
+
+_PRIVATE_TEMP: list[Path] = []
+
+
+def _private_temp() -> Path:
+    if not _PRIVATE_TEMP:
+        _PRIVATE_TEMP.append(Path(tempfile.mkdtemp(prefix="opcount-cache-")))
+        atexit.register(shutil.rmtree, _PRIVATE_TEMP[0], True)
+    return _PRIVATE_TEMP[0]
 
 
 def compile_shared(source: str, stem: str) -> Path:

@@ -2,6 +2,7 @@
 
 import json
 import os
+import stat
 
 import pandas as pd
 import pytest
@@ -79,3 +80,34 @@ def test_derive_prints_torques(run):
     assert "\\tau_{1}" in run("derive", "--dof", "2", "--latex").stdout
     assert run("derive", "--dof", "30").exit_code == 2
     assert "omega_30" in run("derive", "--dof", "30", "--program").stdout
+
+
+def test_output_never_replaces_a_device_or_pipe(run):
+    os.mkfifo("pipe")
+    for target in ("/dev/null", "pipe", "."):
+        res = run("analyze", "--dof", "2", "--format", "json", "-o", target)
+        assert res.exit_code == 2 and len(res.stderr.strip().splitlines()) == 1, target
+    assert stat.S_ISCHR(os.stat("/dev/null").st_mode) and stat.S_ISFIFO(os.stat("pipe").st_mode)
+
+
+def test_output_through_a_symlink_keeps_the_link(run):
+    with open("real.json", "w") as fh:
+        fh.write("old")
+    os.chmod("real.json", 0o600)
+    os.symlink("real.json", "link.json")
+    assert run("analyze", "--dof", "2", "--format", "json", "-o", "link.json").exit_code == 0
+    assert os.path.islink("link.json") and json.load(open("real.json"))["dof"] == 2
+    assert stat.S_IMODE(os.stat("real.json").st_mode) == 0o600  # the file's permissions survive
+
+
+@pytest.mark.skipif(not os.path.isdir("/proc/self"), reason="needs Linux /proc")
+def test_output_where_no_file_can_be_created(run):
+    # /proc refuses new files even to root: the check passes os.access, the write itself fails.
+    for args in (("analyze", "--dof", "2", "-o", "/proc/opcount-out.json"),
+                 ("sweep", "--dof", "2..3", "--form", "cse", "--plot", "/proc/opcount-out.png")):
+        res = run(*args)
+        assert res.exit_code == 2 and len(res.stderr.strip().splitlines()) == 1, args
+        assert "Traceback" not in res.stderr
+    with open("plain", "w") as fh:
+        fh.write("x")
+    assert run("analyze", "--dof", "2", "-o", "plain/out.json").exit_code == 2

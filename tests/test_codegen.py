@@ -25,7 +25,7 @@ from opcount.forms import controller_counts, form_program
 
 pytestmark = pytest.mark.skipif(shutil.which("cc") is None, reason="needs a C compiler")
 
-DOFS = (1, 2, 3, 5, 8, 12)
+DOFS = tuple(range(1, 13))
 STRICT = ["cc", "-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-pedantic"]
 
 
@@ -160,8 +160,9 @@ def test_c_operators_equal_header_and_analyzer_cse(dof, tmp_path):
 
 
 def test_c_operators_3r_paper_values(tmp_path):
-    # The analyzer's documented 3R numbers (README): cse joint costs 163/125/79 without the control
-    # law, central 163; the control law adds 4 adds + 2 mults per u_j, i.e. 12 + 4*6 = 36 per joint.
+    # 3R cse joint costs without the control law are 163/125/79, central 163 (counted on hand-built
+    # trees in test_independent_paper.py); the control law adds 4 adds + 2 mults per u_j, i.e.
+    # 12 + 4*6 = 36 per joint.
     folder = _check_counts(code(3), tmp_path, controller_counts(3, "cse", control_law=True),
                            controller_counts(3, "central", control_law=True)[0],
                            controller_counts(3, "central", control_law=False)[0])

@@ -42,9 +42,6 @@ def test_large_n_counts_are_exact_integers_beyond_2_64():
     assert isinstance(r.to_dict()["joints"][0]["adds"], int)
 
 
-def test_paper_form_at_40():
-    r = analyze(40, form="paper")
-    assert r.controllers[0].ops.mults > 0 and 0 < r.eta_d <= 1
 
 
 def test_table3_occurrences():

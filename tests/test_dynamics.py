@@ -37,11 +37,12 @@ def test_tree_matches_pinocchio(case):
 
 @settings(max_examples=30, deadline=None)
 @given(arms_and_states(min_dof=3, max_dof=10))
-def test_paper_form_is_wrong_for_n_at_least_3(case):
+def test_paper_form_exact_only_on_the_last_two_joints(case):
     arm, q, qd, qdd = case
     expected = rnea(arm.masses, arm.lengths, arm.gravity, q, qd, qdd)
     paper = arm.inverse_dynamics(q, qd, qdd, form="paper")
-    # The last two joints carry no force from beyond i+1: there the paper is right.
+    # The last two joints carry no force from beyond i+1: there the paper is right (that joint 1
+    # is wrong is shown below, on states where the missing weight is known).
     assert close(paper[-2:], expected[-2:])
 
 

@@ -43,7 +43,7 @@ def test_table3_terms_and_counts_from_the_report():
 
 def test_table4_joint2_is_what_the_rules_give():
     # The paper's 24/32 for joint 2 is not self-consistent (C_M printed as 12); the same rules
-    # that give rows 1 and 3 exactly give this.
+    # that give rows 1 and 3 exactly give this (the hand count in test_independent_paper.py too).
     r = analyze(3, form="paper-terms")
     assert (r.controllers[1].ops.adds, r.controllers[1].ops.mults) == (23, 29)
 
@@ -73,7 +73,7 @@ def _per_joint_function(program, j):
     return compile_program(sub)
 
 
-@pytest.mark.parametrize("dof", [1, 2, 3, 5, 8, 13, 20])
+@pytest.mark.parametrize("dof", range(1, 21))
 def test_reduced_programs_evaluate_to_tree_and_pinocchio(dof):
     rng = np.random.default_rng(dof)
     arm = PlanarArm(rng.uniform(0.5, 5, dof), rng.uniform(0.2, 2, dof), 9.81)
@@ -86,11 +86,11 @@ def test_reduced_programs_evaluate_to_tree_and_pinocchio(dof):
     scale = max(1.0, np.abs(expected).max())
     assert np.allclose(per_joint, central, rtol=0, atol=1e-12 * scale)
     assert np.allclose(central, expected, rtol=0, atol=1e-9 * scale)
-    if dof <= 3:  # the inlined tree itself, evaluated as one expression
+    if dof <= 6:  # the inlined tree itself, evaluated as one expression (28k operations at N = 6)
         values = dict(zip([*program.inputs], [*q, *qd, *arm.masses, *arm.lengths, arm.gravity,
                                               *np.sin(q), *np.cos(q), *qdd]))
         for j, tau in enumerate(program.outputs):
-            tree_value = float(program.inline(tau).subs(values))
+            tree_value = float(program.inline(tau).xreplace(values))
             assert math.isclose(tree_value, per_joint[j], rel_tol=1e-12, abs_tol=1e-12 * scale)
 
 

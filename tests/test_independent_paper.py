@@ -225,7 +225,8 @@ def hand_newton_euler(n: int, variant: str) -> tuple:
     Inward (Craig): f_i = R_{i+1} f_{i+1} + F_i,
               n_i = n_{i+1} + P_c x F_i + P_{i+1} x R_{i+1} f_{i+1}
                   = n_{i+1} + l_i F_iy + l_i (R_{i+1} f_{i+1})_y,   tau_i = n_i.
-    ``variant="paper"`` replaces the transmitted force f_{i+1} by m_{i+1} a_{i+1} in n_i.
+    ``variant="paper"`` replaces the transmitted force f_{i+1} by m_{i+1} a_{i+1} in n_i;
+    ``"paper-terms"`` does too and takes the paper's Table 3 terms as given symbols.
     """
     S = lambda name, i: Sym(f"{name}{i}")
     g = Sym("g")
@@ -247,8 +248,13 @@ def hand_newton_euler(n: int, variant: str) -> tuple:
             alpha[i] = add(alpha[i - 1], S("qdd", i))
             px = add(mul(c[i], ax[i - 1]), mul(s[i], ay[i - 1]))
             py = sub(mul(c[i], ay[i - 1]), mul(s[i], ax[i - 1]))
-        ax[i] = sub(px, mul(l[i], sq(omega[i])))
-        ay[i] = add(py, mul(l[i], alpha[i]))
+        if variant == "paper-terms" and i == 1:  # Table 3's terms, taken as already computed
+            ax[i], ay[i] = Sym("a1x"), Sym("a1y")
+        elif variant == "paper-terms":
+            ax[i], ay[i] = sub(px, Sym(f"l{i}w{i}^2")), add(py, Sym(f"l{i}dw{i}"))
+        else:
+            ax[i] = sub(px, mul(l[i], sq(omega[i])))
+            ay[i] = add(py, mul(l[i], alpha[i]))
     Fx = [None] + [mul(m[i], ax[i]) for i in range(1, n + 1)]
     Fy = [None] + [mul(m[i], ay[i]) for i in range(1, n + 1)]
 
@@ -259,7 +265,7 @@ def hand_newton_euler(n: int, variant: str) -> tuple:
     moment = mul(l[n], Fy[n])
     tau = [moment]
     for i in range(n - 1, 0, -1):
-        if variant == "paper":
+        if variant in ("paper", "paper-terms"):
             _, ry = rotate(i + 1, Fx[i + 1], Fy[i + 1])
         else:
             rx, ry = rotate(i + 1, fx, fy)
@@ -276,6 +282,21 @@ def test_counter_convention():
     assert count(Op("neg", (mul(a, b),)), {}) == (0, 1)  # unary minus is free
     shared = mul(a, b)
     assert count(add(shared, shared), {}) == (1, 2)  # inlined: a shared node counts per occurrence
+
+
+def distinct_count(roots) -> tuple[int, int]:
+    """(additions, multiplications) when every distinct node under `roots` is computed once:
+    what a controller pays that evaluates these torques with nothing recomputed."""
+    seen, adds, mults, stack = set(), 0, 0, list(roots)
+    while stack:
+        node = stack.pop()
+        if isinstance(node, Sym) or id(node) in seen:
+            continue
+        seen.add(id(node))
+        a, m = _COST[node.kind]
+        adds, mults = adds + a, mults + m
+        stack.extend(node.args)
+    return adds, mults
 
 
 def hand_counts(n: int, variant: str) -> list[tuple[int, int]]:
@@ -351,10 +372,40 @@ def test_cli_reports_table_1(analyze_json):
 
 
 @pytest.mark.parametrize("n", [1, 2, 3, 4, 5, 6])
-@pytest.mark.parametrize("form", ["tree", "paper"])
+@pytest.mark.parametrize("form", ["tree", "paper", "paper-terms"])
 def test_cli_counts_equal_hand_counts(analyze_json, n, form):
-    variant = "correct" if form == "tree" else "paper"
+    variant = "correct" if form == "tree" else form
     assert joint_ops(analyze_json(n, form)) == hand_counts(n, variant)
+
+
+@pytest.mark.parametrize("n", [10, 25, 40])
+@pytest.mark.parametrize("form", ["tree", "paper"])
+def test_large_n_counts_equal_hand_counts(analyze_json, n, form):
+    # Exact integers (the tree's pass 2**64 by N = 40) from two independent propagations.
+    hand = hand_counts(n, "correct" if form == "tree" else "paper")
+    assert joint_ops(analyze_json(n, form)) == hand
+    if form == "tree" and n == 40:
+        assert hand[0][0] > 2**64
+
+
+def test_hand_counts_reproduce_table_4():
+    # Table 3's terms (a1x, a1y, l_i w_i^2, l_i dw_i for i >= 2) taken as given, paper balance.
+    counts = hand_counts(3, "paper-terms")
+    assert counts[0] == (30, 40) and counts[2] == (6, 8)
+    # The paper prints 24/32 for joint 2 (C_M as 12, a total as 30): no set of these rules gives
+    # it; the rules that give rows 1 and 3 give 23/29.
+    assert counts[1] == (23, 29)
+
+
+@pytest.mark.parametrize("n", range(1, 13))
+def test_cli_shared_counts_equal_hand_dag_counts(analyze_json, n):
+    """`cse`: each joint pays every distinct node of its own torque once; `central`: every
+    distinct node of all torques once. Counted here on the hand-built trees."""
+    taus = hand_newton_euler(n, "correct")
+    assert joint_ops(analyze_json(n, "cse")) == [distinct_count([t]) for t in taus]
+    assert joint_ops(analyze_json(n, "central")) == [distinct_count(taus)]
+    if n == 3:  # the 3R costs other tests and the README quote
+        assert [a + 4 * m for a, m in (distinct_count([t]) for t in taus)] == [163, 125, 79]
 
 
 @pytest.mark.parametrize("n, eta", [(2, 0.64), (3, 0.66), (4, 0.69), (5, 0.72), (6, 0.75)])
