@@ -46,9 +46,12 @@ def test_no_delay_follows_eq5_and_distributed_equals_central(arm, amplitude, e0)
     assert np.max(np.abs(d.error - expected[:, None])) < 1e-4
 
 
-def test_eq5_deviation_is_the_zero_order_hold():
-    # Halving T_s halves the deviation from Eq. 5: it is the sampling, first order in T_s.
-    arm, kp, e0 = default_arm(3), 100.0, 0.1
+@pytest.mark.parametrize("arm", [default_arm(3), random_arm(1)], ids=["3R-paper", "6R-random-1"])
+def test_eq5_deviation_is_the_zero_order_hold(arm):
+    # Halving T_s halves the deviation from Eq. 5: it is the sampling, first order in T_s. Here at
+    # a larger initial error and, on 6R, the default 0.5 rad motion, where at 1 ms it is 2e-4 (3R)
+    # and 2e-3 (6R): 1e-4 at 1 ms holds only for the smaller errors and motions above.
+    kp, e0 = 100.0, 0.1
     devs = []
     for ts in (1e-3, 5e-4, 2.5e-4):
         result = simulate(default_scenario(arm, duration=1.0, kp=kp, initial_error=e0), ["distributed"],
