@@ -10,6 +10,7 @@ each file's header comment. The files::
     central.c       opc_central_control (all N torques) and opc_inverse_dynamics (the `central` form)
     messages.h/.c   what K_i sends to K_{i-1} and K_{i+1} each cycle (the paper's multi-hop chain)
     Makefile        a static library libopcount_arm.a
+    CMakeLists.txt  the same library with CMake
     README.md       what is where, the counts, how to build
 
 Each joint function is one ``const double name = expr;`` per named quantity that
@@ -484,8 +485,20 @@ def generate(
     for joint in joints:
         name = f"joint_{joint['index']}.c"
         files[name] = joint_template.render(context, joint=joint, file=name)
+    files["CMakeLists.txt"] = cmake_lists(env, context, files)
     return GeneratedCode(dof, form, baked, add_cost, mul_cost, MappingProxyType(files), tuple(counts),
                          tuple(notes))
+
+
+def cmake_lists(env, context: dict, files: dict[str, str]) -> str:
+    """The CMake build of a generated folder: every .c file of it, in one static library."""
+    sources = sorted((n for n in files if n.endswith(".c")), key=_source_order)
+    return env.get_template("CMakeLists.txt.j2").render(context, sources=sources, file="CMakeLists.txt")
+
+
+def _source_order(name: str):
+    stem = name[:-2]
+    return (0, int(stem.split("_")[1]), "") if stem.startswith("joint_") else (1, 0, stem)
 
 
 def _arm_text(arm: PlanarArm) -> str:

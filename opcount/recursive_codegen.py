@@ -9,7 +9,7 @@ writes it) with the files::
     joint_<i>.c     opc_k<i>_forward and opc_k<i>_backward: controller K_i's two steps
     chain.c         opc_recursive_control: the chain of calls in one process (forward 1..N,
                     backward N..1), for tests, simulation and as the reference schedule
-    Makefile, README.md
+    Makefile, CMakeLists.txt, README.md
 
 Each step is one ``const double name = expr;`` per quantity of `opcount.recursive`'s
 split, printed by `opcount.cprinter.ArmCPrinter`; a step reads only its own joint's
@@ -34,7 +34,7 @@ import sympy as sp
 
 from . import __version__
 from .arm import check_dof
-from .codegen import MARKER, FunctionCount, GeneratedCode
+from .codegen import MARKER, FunctionCount, GeneratedCode, cmake_lists
 from .counting import OpCount, dag_count
 from .cprinter import ArmCPrinter
 from .newton_euler import ArmSymbols
@@ -174,6 +174,7 @@ def generate_recursive(dof: int, add_cost: float | int = 1, mul_cost: float | in
     for joint in joints:
         name = f"joint_{joint['index']}.c"
         files[name] = joint_template.render(context, joint=joint, file=name)
+    files["CMakeLists.txt"] = cmake_lists(env, context, files)
     notes = ("form 'recursive': each K_i computes link i only; run forward 1..N, then backward N..1 "
              "(opc_recursive_control in chain.c does it in one process)",)
     return GeneratedCode(dof, "recursive", None, add_cost, mul_cost, MappingProxyType(files), tuple(counts), notes)

@@ -22,6 +22,7 @@ from opcount.codegen import bake_program, fold_scaled, generate, write_generated
 from opcount.counting import OpCount, dag_count
 from opcount.errors import InvalidInputError, OpcountError
 from opcount.forms import controller_counts, form_program
+from opcount.recursive_codegen import generate_recursive
 
 pytestmark = pytest.mark.skipif(shutil.which("cc") is None, reason="needs a C compiler")
 
@@ -321,6 +322,18 @@ def test_makefile_builds_static_library(tmp_path):
     assert (folder / "libopcount_arm.a").is_file()
 
 
+@pytest.mark.skipif(shutil.which("cmake") is None, reason="needs cmake")
+@pytest.mark.parametrize("form", ["cse", "recursive"])
+def test_cmake_builds_static_library(tmp_path, form):
+    folder = write_generated(generate_recursive(4) if form == "recursive" else code(4), tmp_path / "src")
+    build = tmp_path / "build"
+    for cmd in (["cmake", "-S", str(folder), "-B", str(build), "-DCMAKE_C_FLAGS=-Werror"],
+                ["cmake", "--build", str(build)]):
+        done = subprocess.run(cmd, capture_output=True, text=True)
+        assert done.returncode == 0, done.stdout + done.stderr
+    assert (build / "libopcount_arm.a").is_file()
+
+
 # --- neighbour messages --------------------------------------------------------------------------
 
 
@@ -389,7 +402,7 @@ def test_cli_writes_files_and_refuses_non_empty_folder(tmp_path):
     result = runner.invoke(cli, ["generate", "--dof", "3", "--out", str(out)])
     assert result.exit_code == 0, result.output
     names = {"opcount_arm.h", "joint_1.c", "joint_2.c", "joint_3.c", "central.c", "messages.h", "messages.c",
-             "Makefile", "README.md"}
+             "Makefile", "CMakeLists.txt", "README.md"}
     assert {p.name for p in out.iterdir()} == names
     assert sorted(p.name for p in tmp_path.iterdir()) == ["arm"]  # no temporary left behind
     before = {p.name: p.read_bytes() for p in out.iterdir()}

@@ -148,7 +148,8 @@ def test_generate_cli(tmp_path, monkeypatch):
                         catch_exceptions=False)
     assert res.exit_code == 0, res.output
     names = sorted(p.name for p in (tmp_path / "gen").iterdir())
-    assert names == ["Makefile", "README.md", "chain.c", "joint_1.c", "joint_2.c", "joint_3.c", "opcount_arm.h"]
+    assert names == ["CMakeLists.txt", "Makefile", "README.md", "chain.c", "joint_1.c", "joint_2.c", "joint_3.c",
+                     "opcount_arm.h"]
     bad = runner.invoke(cli, ["generate", "--dof", "3", "--form", "recursive", "--out", "g2", "--bake-params"],
                         catch_exceptions=False)
     assert bad.exit_code == 2 and len(bad.stderr.strip().splitlines()) == 1
