@@ -15,15 +15,32 @@ from .forms import FORM_NOTES, ControllerCount, check_form, controller_counts
 __all__ = ["AnalysisResult", "analyze", "check_cost_weight"]
 
 
+#: Largest cost weight or time accepted: beyond it products of counts overflow floats.
+MAX_WEIGHT = 1e12
+
+
 def check_cost_weight(name: str, value: Real) -> Real:
-    """A finite, non-negative cost weight; integral floats become ints so costs stay exact."""
+    """A finite, non-negative cost weight (at most MAX_WEIGHT); integral floats become ints so
+    costs stay exact."""
     try:
+        if isinstance(value, str) and "_" in value:  # float() takes "1_000"; a typo more often than not
+            raise ValueError
         x = float(value)
     except (TypeError, ValueError):
         raise InvalidInputError(f"{name} must be a number, got {value!r}") from None
     if not x >= 0 or x == float("inf"):
         raise InvalidInputError(f"{name} must be a finite non-negative number, got {value!r}")
+    if x > MAX_WEIGHT:
+        raise InvalidInputError(f"{name} must be at most {MAX_WEIGHT:g}, got {value!r}")
     return int(x) if x.is_integer() else x
+
+
+def check_cost_weights(add_cost: Real, mul_cost: Real) -> tuple[Real, Real]:
+    """Both weights checked; at least one must be positive, or every cost (and eta_d) is 0/0."""
+    add_cost, mul_cost = check_cost_weight("add cost", add_cost), check_cost_weight("mul cost", mul_cost)
+    if add_cost == 0 and mul_cost == 0:
+        raise InvalidInputError("add cost and mul cost are both 0: every cost would be 0 (eta_d undefined)")
+    return add_cost, mul_cost
 
 
 @dataclass(frozen=True)
@@ -182,8 +199,7 @@ def analyze(dof: int, form: str = "tree", add_cost: Real = 1, mul_cost: Real = 4
         check_form(form)
     except ValueError as exc:
         raise InvalidInputError(str(exc)) from None
-    add_cost = check_cost_weight("add cost", add_cost)
-    mul_cost = check_cost_weight("mul cost", mul_cost)
+    add_cost, mul_cost = check_cost_weights(add_cost, mul_cost)
     controllers = tuple(controller_counts(dof, form, control_law))
     shared = controller_counts(dof, "central", control_law)[0]
     notes = (FORM_NOTES[form],) if form in FORM_NOTES else ()

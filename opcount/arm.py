@@ -148,6 +148,8 @@ def load_params(path: str | Path) -> PlanarArm:
         raise InvalidInputError(f"parameter file is a directory: {path}") from None
     except tomllib.TOMLDecodeError as exc:
         raise InvalidInputError(f"parameter file {path} is not valid TOML: {exc}") from None
+    except UnicodeDecodeError:
+        raise InvalidInputError(f"parameter file {path} is not valid TOML: not UTF-8 text") from None
     except OSError as exc:
         raise InvalidInputError(f"cannot read parameter file {path}: {exc.strerror}") from None
     unknown = set(data) - {"masses", "lengths", "gravity"}
@@ -158,4 +160,13 @@ def load_params(path: str | Path) -> PlanarArm:
             raise InvalidInputError(f"parameter file {path}: missing '{key}'")
         if not isinstance(data[key], list) or not data[key]:
             raise InvalidInputError(f"parameter file {path}: '{key}' must be a non-empty list")
+        if not all(_is_number(x) for x in data[key]):
+            raise InvalidInputError(f"parameter file {path}: '{key}' must hold numbers only")
+    if "gravity" in data and not _is_number(data["gravity"]):
+        raise InvalidInputError(f"parameter file {path}: 'gravity' must be a number")
     return PlanarArm(data["masses"], data["lengths"], data.get("gravity", STANDARD_GRAVITY))
+
+
+def _is_number(x) -> bool:
+    # TOML's true/false and "10" would pass float(); a parameter file should say what it means.
+    return isinstance(x, (int, float)) and not isinstance(x, bool)

@@ -197,7 +197,8 @@ def fit_polynomial(dofs: Sequence[int], values: Sequence[Real], degree: int = DE
     dofs, n, y = _as_arrays(dofs, values)
     if len(dofs) < degree + 1:
         raise InvalidInputError(
-            f"a degree-{degree} polynomial has {degree + 1} coefficients; {len(dofs)} points cannot fix them"
+            f"a degree-{degree} polynomial has {degree + 1} coefficients; {len(dofs)} "
+            f"{'point' if len(dofs) == 1 else 'points'} cannot fix them"
         )
     # Polynomial.fit works in a scaled domain (well conditioned); convert() maps back to powers of N.
     poly = Polynomial.fit(n, y, degree).convert()
@@ -367,7 +368,9 @@ class FitComparison:
             if self.holdout_dofs:
                 e = self.holdout_errors(m.name)
                 out[f"{m.name} held-out mean rel. error"] = e["mean_rel_error"]
-                out[f"{m.name} held-out worst miss"] = f"x{e['worst_miss']:.4g} at N={e['worst_miss_dof']}"
+                worst, at = e["worst_miss"], e["worst_miss_dof"]
+                out[f"{m.name} held-out worst miss"] = (f"x{worst:.4g} at N={at}" if math.isfinite(worst)
+                                                        else f"prediction <= 0 at N={at}")
         if self.holdout_dofs:
             out["best extrapolating model"] = self.best
         return out

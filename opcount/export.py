@@ -79,19 +79,29 @@ def check_writable(path: str | Path) -> Path:
     not a regular file (a folder, a device such as /dev/null, a pipe) is refused: replacing it by
     rename would destroy it.
     """
-    given = Path(path)
-    path = Path(os.path.realpath(given)) if given.is_symlink() else given
-    parent = path.parent if str(path.parent) else Path(".")
-    if path.is_dir():
-        raise InvalidInputError(f"cannot write {given}: it is a directory")
-    if path.exists() and not path.is_file():
-        raise InvalidInputError(f"cannot write {given}: not a regular file (opcount replaces only regular files)")
-    if not parent.is_dir():
-        raise InvalidInputError(f"cannot write {given}: folder {parent} does not exist")
+    text = os.fspath(path)
+    if not text.strip():
+        raise InvalidInputError("no file name given")
+    given = Path(text)
+    try:
+        path = Path(os.path.realpath(given)) if given.is_symlink() else given
+        parent = path.parent if str(path.parent) else Path(".")
+        if path.is_dir():
+            raise InvalidInputError(f"cannot write {given}: it is a directory")
+        if text.endswith(("/", os.sep)):
+            raise InvalidInputError(f"cannot write {text}: a file name is needed, not a folder")
+        if path.exists() and not path.is_file():
+            raise InvalidInputError(f"cannot write {given}: not a regular file (opcount replaces only regular files)")
+        if parent.exists() and not parent.is_dir():
+            raise InvalidInputError(f"cannot write {given}: {parent} is a file, not a folder")
+        if not parent.is_dir():
+            raise InvalidInputError(f"cannot write {given}: folder {parent} does not exist")
+    except OSError as exc:  # a name too long, a loop of links
+        raise InvalidInputError(f"cannot write {text[:80]}: {exc.strerror or exc}") from None
     if not os.access(parent, os.W_OK) or (path.exists() and not os.access(path, os.W_OK)):
         raise InvalidInputError(f"cannot write {given}: permission denied")
     try:  # os.access does not see read-only mounts or /proc: create (and drop) a file to be sure
-        fd, probe = tempfile.mkstemp(dir=parent, prefix=f".{path.name}.", suffix=".probe")
+        fd, probe = tempfile.mkstemp(dir=parent, prefix=_temp_prefix(path), suffix=".probe")
         os.close(fd)
         os.unlink(probe)
     except OSError as exc:
@@ -108,7 +118,7 @@ def write_atomic(path: str | Path, data: str | bytes) -> Path:
     tmp = None
     try:
         perms = path.stat().st_mode & 0o7777 if path.exists() else 0o644
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=_temp_prefix(path), suffix=".tmp")
         with os.fdopen(fd, mode, **({} if mode == "wb" else {"encoding": "utf-8"})) as fh:
             fh.write(data)
         os.chmod(tmp, perms)
@@ -118,3 +128,8 @@ def write_atomic(path: str | Path, data: str | bytes) -> Path:
             os.unlink(tmp)
         raise InvalidInputError(f"cannot write {given}: {exc.strerror or exc}") from None
     return path
+
+
+def _temp_prefix(path: Path) -> str:
+    # Short enough that a legal 255-character name still leaves room for the random part.
+    return f".{path.name[:40]}."

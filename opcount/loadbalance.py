@@ -56,11 +56,13 @@ from .recursive import recursive_scheme
 from .signals import Signals
 from .timing import TimingModel, TimingResult, time_form, time_plan
 
-__all__ = ["OBJECTIVES", "MILP_MAX_DOF", "Balance", "balance", "sweep_candidates", "list_candidates",
+__all__ = ["OBJECTIVES", "MILP_MAX_DOF", "MILP_NODE_LIMIT", "Balance", "balance", "sweep_candidates", "list_candidates",
            "period_bound", "simple_period_bound", "segments_from_nodes"]
 
 OBJECTIVES = ("period", "latency")
 MILP_MAX_DOF = 4
+#: Branch-and-bound nodes the MILP may explore: a work limit, not a clock, so results repeat.
+MILP_NODE_LIMIT = 1000
 
 
 @dataclass(frozen=True)
@@ -382,8 +384,11 @@ def _segments_from_schedule(quantities, wires, placed, signals) -> list[SegmentS
 
 
 def period_bound(dof: int, model: TimingModel, topology: str = "chain", control_law: bool = False,
-                 time_limit: float = 10.0) -> tuple[Real | None, str, list[int] | None]:
+                 time_limit: float = 60.0, node_limit: int | None = None) -> tuple[Real | None, str, list[int] | None]:
     """Lower bound on the period of every single-copy assignment, by `scipy.optimize.milp`.
+
+    The solver stops after `node_limit` branch-and-bound nodes (default `MILP_NODE_LIMIT`), so
+    the same question gets the same answer on any machine; `time_limit` is only a safety net.
 
     Returns
     -------
@@ -400,7 +405,10 @@ def period_bound(dof: int, model: TimingModel, topology: str = "chain", control_
     signals = Signals(dof)
     Q = list(program.quantities)
     qi = {q.symbol: k for k, q in enumerate(Q)}
-    wires_of = [{w for s in q.operands if (w := signals.wire(s)) is not None} for q in Q]
+    # Sorted, not sets: sympy symbols hash by string, and set order would change the MILP (and
+    # the solution it stops at) with PYTHONHASHSEED.
+    wires_of = [sorted({w for s in q.operands if (w := signals.wire(s)) is not None}, key=signals.state_order)
+                for q in Q]
     values = sorted({w for ws in wires_of for w in ws} | set(qi), key=signals.state_order)
     vi = {v: k for k, v in enumerate(values)}
     N, nv, nq = dof, len(values), len(Q)
@@ -509,7 +517,8 @@ def period_bound(dof: int, model: TimingModel, topology: str = "chain", control_
     upper = np.ones(nvar)
     upper[T] = np.inf
     res = milp(c, constraints=LinearConstraint(A.tocsr(), lb, ub), integrality=integrality,
-               bounds=Bounds(lower, upper), options={"time_limit": time_limit, "disp": False})
+               bounds=Bounds(lower, upper),
+               options={"time_limit": time_limit, "node_limit": node_limit or MILP_NODE_LIMIT, "disp": False})
     nodes = None
     if res.x is not None:
         xs = res.x[X: X + nq * N].reshape(nq, N)
@@ -551,7 +560,7 @@ def simple_period_bound(dof: int, model: TimingModel, topology: str = "chain", c
 
 
 def balance(dof: int, model: TimingModel | None = None, topology: str = "chain", control_law: bool = False,
-            objective: str = "period", exact: bool | None = None, time_limit: float = 10.0) -> Balance:
+            objective: str = "period", exact: bool | None = None, time_limit: float = 60.0) -> Balance:
     """The best schedule found for `objective` under `model`.
 
     Parameters
@@ -564,7 +573,7 @@ def balance(dof: int, model: TimingModel | None = None, topology: str = "chain",
     exact : bool or None
         Run the MILP bound (period objective only); default: for N <= `MILP_MAX_DOF`.
     time_limit : float
-        Seconds allowed to the MILP solver.
+        Safety limit in seconds for the MILP solver, which stops after `MILP_NODE_LIMIT` nodes.
 
     The candidates always include the paper's scheme with correct shared dynamics
     (``cse``), ``recursive`` and ``central``, so the result is never worse than any
@@ -598,11 +607,7 @@ def balance(dof: int, model: TimingModel | None = None, topology: str = "chain",
     bound, status = None, "not computed"
     if objective == "period" and (exact if exact is not None else dof <= MILP_MAX_DOF):
         best_so_far = min(r.period for _, r, _ in priced)
-        # A short solve often already bounds the period at the best schedule found: then
-        # that schedule is proven optimal and the rest of the time limit is not needed.
-        bound, status, nodes = period_bound(dof, model, topology, control_law, min(1.0, time_limit))
-        if status != "optimal" and (bound is None or bound < best_so_far) and time_limit > 1.0:
-            bound, status, nodes = period_bound(dof, model, topology, control_law, time_limit)
+        bound, status, nodes = period_bound(dof, model, topology, control_law, time_limit)
         if status != "optimal" and bound is not None and bound >= best_so_far:
             status = "bound meets the best schedule (solver stopped early)"
         if nodes is not None:

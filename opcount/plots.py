@@ -17,7 +17,7 @@ from matplotlib.lines import Line2D
 from .costfit import FitComparison
 from .errors import InvalidInputError
 from .figures import PLOT_FORMATS, check_plot_path, new_figure, save_figure
-from .sweep import QUANTITIES, SweepResult
+from .sweep import QUANTITIES, SweepResult, format_dofs
 
 __all__ = ["PLOT_FORMATS", "check_plot_path", "figure_counts", "figure_eta", "save_figure"]
 
@@ -105,7 +105,7 @@ def _legend_handles(forms, colours, fits) -> list[Line2D]:
         for m in c.models:
             named.setdefault(m.name, m.kind)
     for c in fits[:1]:
-        span = f"N={min(c.fit_dofs)}..{max(c.fit_dofs)}"
+        span = f"N={format_dofs(c.fit_dofs)}"
         for name, kind in named.items():
             handles.append(Line2D([], [], color="black", ls=_MODEL_STYLE.get(kind, "-."),
                                   label=f"{name} fitted on {span}"))

@@ -15,12 +15,12 @@ from numbers import Real
 
 import pandas as pd
 
-from .analysis import AnalysisResult, analyze, check_cost_weight
+from .analysis import AnalysisResult, analyze, check_cost_weights
 from .arm import MAX_DOF, check_dof
 from .errors import InvalidInputError
 from .forms import FORM_NOTES, FORMS
 
-__all__ = ["SweepResult", "sweep", "parse_dof_range", "check_forms", "SWEEP_COLUMNS", "QUANTITIES"]
+__all__ = ["format_dofs", "SweepResult", "sweep", "parse_dof_range", "check_forms", "SWEEP_COLUMNS", "QUANTITIES"]
 
 #: Columns of `SweepResult.to_pandas`, in order.
 SWEEP_COLUMNS = (
@@ -40,6 +40,18 @@ def _check_n(n: int, text: str) -> int:
     if not 1 <= n <= MAX_DOF:
         raise InvalidInputError(f"DOF range {text!r}: N must be between 1 and {MAX_DOF}, got {n}")
     return n
+
+
+def format_dofs(dofs) -> str:
+    """The inverse of `parse_dof_range`: ``2..6`` for a run, ``2,4,8`` otherwise, ``2..4,8`` mixed."""
+    ns = sorted(set(dofs))
+    parts, start = [], 0
+    for k in range(1, len(ns) + 1):
+        if k == len(ns) or ns[k] != ns[k - 1] + 1:
+            run = ns[start:k]
+            parts.append(f"{run[0]}..{run[-1]}" if len(run) >= 3 else ",".join(map(str, run)))
+            start = k
+    return ",".join(parts)
 
 
 def parse_dof_range(text: str) -> tuple[int, ...]:
@@ -230,8 +242,7 @@ def sweep(dofs: Sequence[int] | str, forms: Sequence[str] | str = ("tree",), add
         if not dofs:
             raise InvalidInputError("no DOF given")
     forms = check_forms(forms)
-    add_cost = check_cost_weight("add cost", add_cost)
-    mul_cost = check_cost_weight("mul cost", mul_cost)
+    add_cost, mul_cost = check_cost_weights(add_cost, mul_cost)
     wrap = progress or _identity
     total = len(dofs) * len(forms)
     results = tuple(wrap(_analyses(dofs, forms, add_cost, mul_cost, control_law), total, "sweep"))

@@ -80,7 +80,8 @@ def repeated_terms(dof: int, form: str = "paper") -> TermsReport:
     """
     dof = check_dof(dof)
     check_form(form)
-    if form in ("cse", "central"):
+    asked = form
+    if form in ("cse", "central", "recursive"):
         form = "tree"  # sharing is a way to evaluate the tree; the repetitions are the tree's
     program = form_program(dof, form)
     per_joint = [occurrences(program, tau) for tau in program.outputs]
@@ -104,4 +105,9 @@ def repeated_terms(dof: int, form: str = "paper") -> TermsReport:
             table3_row=_TABLE3.get(qty.name) if qty.symbol in marked else None,
         ))
     notes = (FORM_NOTES[form],) if form in FORM_NOTES else ()
+    if asked != form:
+        notes += (f"form '{asked}' evaluates the correct torques with each quantity once: the repetitions "
+                  f"it removes are those of the inlined 'tree' torques, listed here",)
+    if not terms:
+        notes += (f"no subexpression occurs twice in the inlined torques of the {dof}R arm: nothing to eliminate",)
     return TermsReport(dof, form, tuple(terms), notes)

@@ -332,12 +332,17 @@ class TimingComparison:
     notes: tuple[str, ...] = ()
     extra: dict = field(default_factory=dict)  # JSON-ready details (load balancing)
 
+    def is_correct(self, form: str) -> bool:
+        """Whether `form` computes the right torques (the paper's balance is exact up to N = 2)."""
+        return form not in PAPER_FORMS or self.dof <= 2
+
     def correct(self) -> tuple[TimingResult, ...]:
-        return tuple(r for r in self.results if r.form not in PAPER_FORMS)
+        return tuple(r for r in self.results if self.is_correct(r.form))
 
     def _best(self, metric: str) -> str:
-        """The correct scheme(s) with the smallest `metric`, comma-separated when tied."""
-        ok = self.correct()
+        """The correct scheme(s) with the smallest `metric`, comma-separated when tied
+        ('paper-terms' is never eligible: its precomputed terms are not charged)."""
+        ok = [r for r in self.correct() if r.form != "paper-terms"]
         low = min(getattr(r, metric) for r in ok)
         return ", ".join(r.form for r in ok if getattr(r, metric) == low)
 
@@ -351,7 +356,7 @@ class TimingComparison:
 
     def to_pandas(self) -> pd.DataFrame:
         """One row per scheme."""
-        rows = [{"form": r.form, **r.summary(), "correct": r.form not in PAPER_FORMS} for r in self.results]
+        rows = [{"form": r.form, **r.summary(), "correct": self.is_correct(r.form)} for r in self.results]
         return pd.DataFrame(rows).astype(object)
 
     def summary(self) -> dict:
@@ -377,32 +382,35 @@ class TimingComparison:
 
 def compare_timing(dof: int, model: TimingModel | None = None, topology: str = "chain",
                    forms: Sequence[str] = FORMS, control_law: bool = False, balance: bool = True,
-                   exact: bool | None = None, time_limit: float = 3.0) -> TimingComparison:
+                   exact: bool | None = None, time_limit: float = 60.0, progress=None) -> TimingComparison:
     """Time every form in `forms`, plus (if `balance`) the load-balanced schedules for
     period and for latency (`opcount.loadbalance`).
 
     `exact` runs the MILP bound of the load balancer (default: for N <= 4), allowed
-    `time_limit` seconds; a bound stopped early is still a valid bound.
+    `time_limit` seconds; a bound stopped early is still a valid bound. `progress`, if given,
+    wraps the list of schemes to time (a progress bar).
     """
     model = model or TimingModel()
     check_topology(topology)
     if not forms:
         raise InvalidInputError("no forms to compare")
-    results = [time_form(dof, f, model, topology, control_law) for f in forms]
+    steps = [("form", f) for f in forms] + ([("balance", o) for o in ("period", "latency")] if balance else [])
+    results, extra = [], {}
+    for kind, name in (progress(steps) if progress else steps):
+        if kind == "form":
+            results.append(time_form(dof, name, model, topology, control_law))
+            continue
+        from .loadbalance import balance as run_balance
+
+        b = run_balance(dof, model, topology, control_law, name, exact=exact, time_limit=time_limit)
+        results.append(b.timing)
+        extra[f"balanced_{name}"] = b.to_dict(include_timing=False)
     notes = []
-    if any(f in PAPER_FORMS for f in forms):
+    if dof >= 3 and any(f in PAPER_FORMS for f in forms):
         notes.append("forms 'paper' and 'paper-terms' compute wrong torques for N >= 3; they are timed "
                      "but never named best")
     if "paper-terms" in forms:
         notes.append("'paper-terms' is not charged for its precomputed terms, so its compute times are too low")
-    extra: dict = {}
-    if balance:
-        from .loadbalance import balance as run_balance
-
-        for objective in ("period", "latency"):
-            b = run_balance(dof, model, topology, control_law, objective, exact=exact, time_limit=time_limit)
-            results.append(b.timing)
-            extra[f"balanced_{objective}"] = b.to_dict(include_timing=False)
     return TimingComparison(dof, topology, control_law, model, tuple(results), tuple(notes), extra)
 
 

@@ -111,3 +111,76 @@ def test_output_where_no_file_can_be_created(run):
     with open("plain", "w") as fh:
         fh.write("x")
     assert run("analyze", "--dof", "2", "-o", "plain/out.json").exit_code == 2
+
+
+@pytest.mark.parametrize("command", ["sweep", "derive", "compare"])
+def test_missing_dof_is_named(run, command):
+    res = run(command)
+    assert res.exit_code == 2 and "Missing option '--dof'" in res.stderr
+    assert len(res.stderr.strip().splitlines()) == 1
+
+
+BAD_PARAMS = {
+    "latin1.toml": "masses = [1, 2] # caf\xe9\nlengths = [1, 2]\n".encode("latin-1"),
+    "binary.toml": b"\xff\xfe",
+    "bool.toml": b"masses = [true, 10]\nlengths = [1, 2]\n",
+    "string.toml": b'masses = ["10", 10]\nlengths = [1, 2]\n',
+    "gravity.toml": b'masses = [10, 10]\nlengths = [1, 2]\ngravity = "9.81"\n',
+}
+
+
+@pytest.mark.parametrize("name", sorted(BAD_PARAMS))
+def test_bad_parameter_files(run, name):
+    with open(name, "wb") as fh:
+        fh.write(BAD_PARAMS[name])
+    res = run("analyze", "--params", name)
+    assert res.exit_code == 2 and len(res.stderr.strip().splitlines()) == 1, res.stderr
+    assert name in res.stderr
+
+
+@pytest.mark.parametrize("args, message", [
+    (("--dof", "3", "--masses", ""), "--masses: no value given"),
+    (("--dof", "3", "--gravity", ""), "--gravity: no value given"),
+    (("--dof", "4", "--masses", "1,2,3"), "--masses has 3 values for 4 links"),
+    (("--masses", "1,2", "--lengths", "1,2,3"), "--masses has 2 values but --lengths has 3"),
+    (("--dof", "3", "--add-cost", "0", "--mul-cost", "0"), "both 0"),
+    (("--dof", "3", "--add-cost", "1e308"), "at most"),
+    (("--dof", "3", "--add-cost", "1_000"), "must be a number"),
+    (("--dof", "1_0",), "not a whole number"),
+    (("--dof", "3", "--latex"), "--latex applies to --terms"),
+    (("--dof", "3", "--terms", "--control-law"), "--control-law does not apply"),
+    (("--dof", "2", "-o", "out/"), "a file name is needed"),
+    (("--dof", "2", "-o", "x" * 300), "File name too long"),
+    (("--dof", "2", "-o", ""), "no file name given"),
+])
+def test_bad_analyze_options(run, args, message):
+    res = run("analyze", *args)
+    assert res.exit_code == 2 and len(res.stderr.strip().splitlines()) == 1, res.stderr
+    assert message in res.stderr
+    assert os.listdir(".") == []  # nothing written, not even a temporary
+
+
+def test_leading_zero_and_long_legal_names(run):
+    assert run("analyze", "--dof", "03", "--format", "json").exit_code == 0
+    name = "y" * 250  # legal (<= 255): the temporary beside it must not push past the limit
+    assert run("analyze", "--dof", "2", "--format", "json", "-o", name).exit_code == 0
+    assert json.load(open(name))["dof"] == 2 and os.listdir(".") == [name]
+
+
+def test_output_under_a_file_names_the_file(run):
+    with open("plain", "w") as fh:
+        fh.write("x")
+    res = run("analyze", "--dof", "2", "-o", "plain/out.json")
+    assert res.exit_code == 2 and "plain is a file, not a folder" in res.stderr
+
+
+def test_derive_refuses_before_the_paper_note(run):
+    res = run("derive", "--dof", "7", "--form", "paper")
+    assert res.exit_code == 2 and len(res.stderr.strip().splitlines()) == 1
+
+
+def test_terms_notes_for_one_link_and_for_shared_forms(run):
+    res = run("analyze", "--dof", "1", "--terms", "--format", "json")
+    assert res.exit_code == 0 and "nothing to eliminate" in " ".join(json.loads(res.stdout)["notes"])
+    res = run("analyze", "--dof", "3", "--form", "cse", "--terms", "--format", "json")
+    assert "inlined 'tree' torques" in " ".join(json.loads(res.stdout)["notes"])

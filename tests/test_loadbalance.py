@@ -3,6 +3,9 @@ timing model; the MILP gives a valid lower bound; the schedules compute the righ
 
 import json
 import math
+import os
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -113,3 +116,14 @@ def test_report_and_errors():
     assert list(b.to_pandas().columns) == ["strategy", "latency", "period"]
     with pytest.raises(InvalidInputError, match="objective"):
         balance(3, objective="throughput")
+
+
+def test_balanced_schedule_does_not_depend_on_hash_seed_or_clock():
+    # The MILP stops on a node count, and its rows are built in a fixed order: the same question
+    # gives the same schedule in every process (sympy symbols hash differently per PYTHONHASHSEED).
+    code = ("from opcount.loadbalance import balance; from opcount.timing import TimingModel; "
+            "b = balance(3, TimingModel(hop_latency=5), objective='period', exact=True); "
+            "print(b.strategy, b.timing.latency, b.timing.period, b.assignment)")
+    outs = {subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
+                           env={**os.environ, "PYTHONHASHSEED": seed}).stdout for seed in ("0", "1")}
+    assert len(outs) == 1

@@ -12,7 +12,7 @@ from opcount import MAX_DOF, analyze
 from opcount.errors import InvalidInputError
 from opcount.forms import FORMS
 from opcount.newton_euler import derive_program
-from opcount.sweep import SWEEP_COLUMNS, parse_dof_range, sweep
+from opcount.sweep import SWEEP_COLUMNS, format_dofs, parse_dof_range, sweep
 
 TABLE2 = {2: 0.64, 3: 0.66, 4: 0.69, 5: 0.72, 6: 0.75}  # the paper's Table 2
 
@@ -194,3 +194,16 @@ def test_cli_bad_input_keeps_existing_output(run, tmp_path):
     (tmp_path / "keep.csv").write_text("precious\n")
     assert run("sweep", "--dof", "6..2", "--output", "keep.csv").exit_code == 2
     assert (tmp_path / "keep.csv").read_text() == "precious\n"
+
+
+@given(st.sets(st.integers(1, 40), min_size=1, max_size=12))
+def test_format_dofs_is_the_inverse_of_parse(ns):
+    assert parse_dof_range(format_dofs(ns)) == tuple(sorted(ns))
+
+
+def test_fit_refuses_too_few_points_before_sweeping(run):
+    for args in (("sweep", "--dof", "2..3", "--fit"), ("fit", "--dof", "2,4,6,8", "--holdout", "3,10")):
+        res = run(*args)
+        assert res.exit_code == 2 and "cannot fix them" in res.stderr and len(res.stderr.strip().splitlines()) == 1
+    res = run("fit", "--dof", "2,4,6,8", "--holdout", "3,10", "--degree", "3", "--format", "markdown")
+    assert res.exit_code == 0

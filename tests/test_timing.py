@@ -169,3 +169,23 @@ def test_graph_resource_edges_follow_the_schedule():
     assert [g.resource_pred[i] for i in on_bus] == [None, *on_bus[:-1]]
     r = time_plan(communication_plan(3, "cse", "bus"), TimingModel(hop_latency=10))
     assert dict(r.busy)[("bus",)] == 30 and r.period == 163
+
+
+def test_paper_form_counts_as_correct_only_up_to_two_links():
+    for dof, expected in ((1, True), (2, True), (3, False)):
+        c = compare_timing(dof, TimingModel(), forms=("paper", "paper-terms", "cse"), balance=False)
+        assert list(c.to_pandas()["correct"]) == [expected, expected, True]
+        # paper-terms is not charged for its precomputed terms: never named best
+        assert "paper-terms" not in c.best_latency and "paper-terms" not in c.best_period
+        assert any("wrong torques" in n for n in c.notes) == (not expected)
+
+
+def test_compare_timing_reports_progress_over_every_scheme():
+    seen = []
+
+    def progress(steps):
+        seen.extend(steps)
+        return steps
+
+    compare_timing(3, TimingModel(), forms=("cse", "recursive"), progress=progress, exact=False)
+    assert seen == [("form", "cse"), ("form", "recursive"), ("balance", "period"), ("balance", "latency")]

@@ -28,10 +28,15 @@ def command(dof, form, add_cost, mul_cost, control_law, terms, latex, masses, le
 
     Counts are symbolic: --masses/--lengths/--params only fix N and are validated.
     """
-    if dof is None and not (masses or lengths or params):
+    given = [x for x in (masses, lengths, gravity, params) if x is not None]
+    if dof is None and not given:
         raise click.UsageError("give --dof N (or arm parameters that fix N)")
-    if masses or lengths or params or gravity:
+    if given:
         dof = arm_from_options(dof, masses, lengths, gravity, params).dof
+    if latex and not terms:
+        raise click.UsageError("--latex applies to --terms (for LaTeX torques use: opcount derive --latex)")
+    if terms and control_law:
+        raise click.UsageError("--terms lists the repeated terms of the dynamics; --control-law does not apply")
     if terms:
         report = repeated_terms(dof, form)
         title = f"opcount analyze --terms: {dof}R planar arm, repeated terms of form '{report.form}'"

@@ -66,7 +66,8 @@ def _timing(dof, forms, add_cost, mul_cost, control_law, time_per_unit, hop_late
 
     model = TimingModel(1 if time_per_unit is None else time_per_unit, hop_latency or 0, per_scalar or 0,
                         add_cost, mul_cost)
-    comparison = compare_timing(dof, model, topology, forms, control_law)
+    comparison = compare_timing(dof, model, topology, forms, control_law,
+                                progress=lambda steps: track(steps, len(steps), "timing schemes"))
     summary = dict(comparison.summary())
     for objective in ("period", "latency"):
         info = comparison.extra[f"balanced_{objective}"]

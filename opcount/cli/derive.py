@@ -26,6 +26,10 @@ MAX_INLINE_DOF = 6
 @click.option("--control-law", is_flag=True, help="Commanded accelerations of Eq. 4 in place of qdd.")
 def command(dof, form, latex, show_program, control_law):
     """Print the joint torques tau_i of the planar N-R arm."""
+    if dof > MAX_INLINE_DOF and not show_program:
+        raise InvalidInputError(
+            f"inlined torques are printed up to N = {MAX_INLINE_DOF} (they grow exponentially); use --program"
+        )
     program = form_program(dof, form, control_law)
     if form in FORM_NOTES:
         note(FORM_NOTES[form])
@@ -35,12 +39,8 @@ def command(dof, form, latex, show_program, control_law):
             lhs = sp.latex(qty.symbol) if latex else qty.name
             click.echo(f"{lhs} = {show(qty.expr)}    # link {qty.link}: {qty.description}")
         for i, tau in enumerate(program.outputs, start=1):
-            click.echo(f"tau_{i} = {tau}")
+            click.echo(f"\\tau_{{{i}}} = {sp.latex(tau)}" if latex else f"tau_{i} = {tau}")
         return
-    if dof > MAX_INLINE_DOF:
-        raise InvalidInputError(
-            f"inlined torques are printed up to N = {MAX_INLINE_DOF} (they grow exponentially); use --program"
-        )
     for i, tau in enumerate(program.outputs, start=1):
         expr = program.inline(tau)
         click.echo(f"\\tau_{{{i}}} = {sp.latex(expr)}" if latex else f"tau_{i} = {expr}")

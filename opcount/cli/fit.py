@@ -5,7 +5,7 @@ from __future__ import annotations
 import click
 import pandas as pd
 
-from ..sweep import check_forms
+from ..sweep import check_forms, format_dofs
 from .options import cost_options, output_options
 from .render import emit
 from .sweep import (
@@ -45,7 +45,7 @@ def command(dofs, holdout, degree, quantity, forms, add_cost, mul_cost, control_
     if log and plot is None:
         raise click.UsageError("--log only changes --plot; give --plot FILE")
     forms = check_forms(forms)
-    check_holdout(dofs, holdout)
+    check_holdout(dofs, holdout, degree)
     result = run_sweep(sorted(set(dofs) | set(holdout)), forms, add_cost, mul_cost, control_law)
     fits = fit_all(result, dofs, holdout, degree, quantity)
     frames = []
@@ -65,8 +65,8 @@ def command(dofs, holdout, degree, quantity, forms, add_cost, mul_cost, control_
         "fits": [c.to_dict() for c in fits],
         "notes": list(result.notes) + fit_notes(fits),
     }
-    title = (f"opcount fit: {quantity} fitted on N = {dofs[0]}..{dofs[-1]}"
-             + (f", held out N = {holdout[0]}..{holdout[-1]}" if holdout else "")
+    title = (f"opcount fit: {quantity} fitted on N = {format_dofs(dofs)}"
+             + (f", held out N = {format_dofs(holdout)}" if holdout else "")
              + f", cost = {add_cost}*adds + {mul_cost}*mults")
     emit(frame, document, fmt, output, summary, list(result.notes) + fit_notes(fits), title)
     write_plots(result, fits, plot, None, log)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import re
 
 import click
 
@@ -18,21 +19,27 @@ __all__ = [
     "cost_options",
     "output_options",
     "checked",
+    "absent",
     "arm_options",
     "arm_from_options",
     "parse_float_list",
 ]
 
 
+def absent(param, value) -> bool:
+    """True when an option was not given; a required one is reported missing here, because
+    click (8.5) runs an option's callback before its own required check."""
+    if value is None and param.required:
+        raise click.MissingParameter(param=param)
+    return value is None
+
+
 def _dof(ctx, param, value):
-    if value is None:
+    if absent(param, value):
         return None
-    try:
-        n = int(value)
-        if str(n) != value.strip().lstrip("+"):
-            raise ValueError
-    except ValueError:
-        raise click.BadParameter(f"{value!r} is not a whole number", param=param) from None
+    if not re.fullmatch(r"\s*\+?[0-9]+\s*", value):  # int() would also take "1_0" and non-ASCII digits
+        raise click.BadParameter(f"{value!r} is not a whole number", param=param)
+    n = int(value)
     if not 1 <= n <= MAX_DOF:
         raise click.BadParameter(f"must be between 1 and {MAX_DOF}, got {n}", param=param)
     return n
@@ -72,7 +79,7 @@ def checked(check):
     its `InvalidInputError` becomes the option's one-line usage error."""
 
     def callback(ctx, param, value):
-        if value is None:
+        if absent(param, value):
             return None
         try:
             return check(value)
@@ -94,6 +101,8 @@ def output_options(f):
 
 
 def parse_float_list(text: str, what: str) -> list[float]:
+    if not text.strip():
+        raise InvalidInputError(f"{what}: no value given")
     values = []
     for part in text.split(","):
         try:
@@ -124,14 +133,21 @@ def arm_from_options(dof, masses, lengths, gravity, params) -> PlanarArm:
         if gravity is not None:
             arm = PlanarArm(arm.masses, arm.lengths, parse_float_list(gravity, "--gravity")[0])
     else:
-        given = masses or lengths
-        base = default_arm(dof or (len(given.split(",")) if given else 3))
-        m = parse_float_list(masses, "--masses") if masses else list(base.masses)
-        ln = parse_float_list(lengths, "--lengths") if lengths else list(base.lengths)
-        g = parse_float_list(gravity, "--gravity") if gravity is not None else [base.gravity]
-        if len(g) != 1:
+        m = parse_float_list(masses, "--masses") if masses is not None else None
+        ln = parse_float_list(lengths, "--lengths") if lengths is not None else None
+        g = parse_float_list(gravity, "--gravity") if gravity is not None else None
+        if g is not None and len(g) != 1:
             raise InvalidInputError("--gravity takes one number")
-        arm = PlanarArm(m, ln, g[0])
+        if m is not None and ln is not None and len(m) != len(ln):
+            raise InvalidInputError(f"--masses has {len(m)} values but --lengths has {len(ln)}")
+        given = m if m is not None else ln
+        n = dof or (len(given) if given is not None else 3)
+        for values, name in ((m, "--masses"), (ln, "--lengths")):
+            if values is not None and len(values) != n:
+                raise InvalidInputError(f"{name} has {len(values)} values for {n} links")
+        base = default_arm(n)
+        arm = PlanarArm(m if m is not None else list(base.masses), ln if ln is not None else list(base.lengths),
+                        g[0] if g is not None else base.gravity)
     if dof is not None and arm.dof != dof:
         raise InvalidInputError(f"--dof is {dof} but the parameters describe {arm.dof} links")
     return arm

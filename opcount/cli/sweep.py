@@ -11,7 +11,7 @@ from ..errors import InvalidInputError
 from ..figures import check_plot_path
 from ..forms import FORMS
 from ..sweep import QUANTITIES, SweepResult, check_forms, parse_dof_range, sweep
-from .options import checked, cost_options, output_options
+from .options import absent, checked, cost_options, output_options
 from .render import emit, note, track
 
 if TYPE_CHECKING:
@@ -26,7 +26,7 @@ __all__ = ["command", "dof_range_option", "forms_option", "fit_options", "plot_o
 
 
 def _range(ctx, param, value):
-    if value is None:
+    if absent(param, value):
         return None
     if param.name == "holdout" and value.strip().lower() == "none":
         return ()
@@ -73,11 +73,15 @@ def run_sweep(dofs, forms, add_cost, mul_cost, control_law) -> SweepResult:
     return sweep(dofs, forms, add_cost, mul_cost, control_law, progress=track)
 
 
-def check_holdout(fit_dofs, holdout) -> None:
-    """Before any work: a held-out N must not also be fitted."""
+def check_holdout(fit_dofs, holdout, degree: int | None = None) -> None:
+    """Before any work: a held-out N must not also be fitted, and there must be enough N to fit."""
     if overlap := sorted(set(fit_dofs) & set(holdout)):
         raise click.BadParameter(f"N {', '.join(map(str, overlap))} both fitted and held out",
                                  param_hint="'--holdout'")
+    n = len(set(fit_dofs))
+    if degree is not None and n < degree + 1:
+        raise click.UsageError(f"a degree-{degree} polynomial has {degree + 1} coefficients; "
+                               f"{n} {'N' if n == 1 else 'values of N'} cannot fix them (lower --degree or widen --dof)")
 
 
 def fit_all(result: SweepResult, fit_dofs, holdout, degree, quantity) -> list[FitComparison]:
@@ -144,7 +148,7 @@ def command(dofs, forms, add_cost, mul_cost, control_law, do_fit, holdout, degre
         raise click.UsageError("--holdout needs --fit (or use `opcount fit`)")
     forms = check_forms(forms)
     holdout = holdout or ()
-    check_holdout(dofs, holdout)
+    check_holdout(dofs, holdout, degree if do_fit else None)
     result = run_sweep(sorted(set(dofs) | set(holdout)), forms, add_cost, mul_cost, control_law)
     frame, document, summary, notes = result.to_pandas(), result.to_dict(), None, list(result.notes)
     fits: list = []
