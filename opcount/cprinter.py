@@ -19,6 +19,8 @@ a power of a compound base, which would have to repeat the base, is refused.
 from __future__ import annotations
 
 from collections.abc import Mapping
+from functools import lru_cache
+from types import MappingProxyType
 
 import sympy as sp
 from sympy.printing.c import C99CodePrinter
@@ -40,6 +42,28 @@ def c_double(value: sp.Expr | float) -> str:
     return text if any(ch in text for ch in ".en") else text + ".0"
 
 
+@lru_cache(maxsize=16)
+def _input_names(dof: int, inputs: str) -> Mapping[sp.Symbol, str]:
+    """The C name of every input symbol; shared, since the recursive form makes a printer per step."""
+    S = ArmSymbols(dof)
+    # Each ArmSymbols property builds a fresh tuple: take each vector once, not once per joint.
+    m, l, kp, kv, q, qd, qdd = S.m, S.l, S.kp, S.kv, S.q, S.qd, S.qdd
+    setpoints = [(stem, getattr(S, stem)) for stem in ("q_des", "qd_des", "qdd_des")]
+    names: dict[sp.Symbol, str] = {S.g: "p->g"}
+    state = "in->" if inputs == "struct" else ""
+    for k in range(dof):
+        names[m[k]] = f"p->m[{k}]"
+        names[l[k]] = f"p->l[{k}]"
+        names[kp[k]] = f"k->kp[{k}]"
+        names[kv[k]] = f"k->kv[{k}]"
+        names[q[k]] = f"{state}q[{k}]"
+        names[qd[k]] = f"{state}qd[{k}]"
+        names[qdd[k]] = f"qdd[{k}]"
+        for stem, vec in setpoints:
+            names[vec[k]] = f"in->{stem}[{k}]"
+    return MappingProxyType(names)
+
+
 class ArmCPrinter(C99CodePrinter):
     """C99 printer for the arm program of `dof` joints.
 
@@ -56,20 +80,7 @@ class ArmCPrinter(C99CodePrinter):
         super().__init__(dict(settings or {}))
         if inputs not in INPUT_STYLES:
             raise ValueError(f"inputs must be one of {INPUT_STYLES}, got {inputs!r}")
-        S = ArmSymbols(dof)
-        names: dict[sp.Symbol, str] = {S.g: "p->g"}
-        state = "in->" if inputs == "struct" else ""
-        for k in range(dof):
-            names[S.m[k]] = f"p->m[{k}]"
-            names[S.l[k]] = f"p->l[{k}]"
-            names[S.kp[k]] = f"k->kp[{k}]"
-            names[S.kv[k]] = f"k->kv[{k}]"
-            names[S.q[k]] = f"{state}q[{k}]"
-            names[S.qd[k]] = f"{state}qd[{k}]"
-            names[S.qdd[k]] = f"qdd[{k}]"
-            for stem in ("q_des", "qd_des", "qdd_des"):
-                names[getattr(S, stem)[k]] = f"in->{stem}[{k}]"
-        self._names = names
+        self._names = _input_names(dof, inputs)
 
     def _print_Symbol(self, expr: sp.Symbol) -> str:
         return self._names.get(expr, expr.name)

@@ -24,6 +24,7 @@ import subprocess
 import tempfile
 from collections.abc import Sequence
 from dataclasses import dataclass
+from functools import lru_cache
 from importlib import resources
 from pathlib import Path
 from types import MappingProxyType
@@ -34,13 +35,22 @@ import sympy as sp
 
 from . import __version__
 from .arm import check_dof
-from .codegen import MARKER, FunctionCount, GeneratedCode, cmake_lists
+from .codegen import CMAKE_FILE, MARKER, FunctionCount, GeneratedCode, cmake_lists, joint_file
 from .counting import OpCount, dag_count
 from .cprinter import ArmCPrinter
 from .newton_euler import ArmSymbols
 from .recursive import Step, recursive_scheme
 
-__all__ = ["generate_recursive", "RecursiveLibrary", "load_recursive", "recursive_law"]
+__all__ = ["RECURSIVE_TEMPLATES", "generate_recursive", "RecursiveLibrary", "load_recursive", "recursive_law"]
+
+# This layout's fixed template/output pairs (codegen.TEMPLATES: the other's). With a joint_file(i) per
+# joint and CMAKE_FILE, they name every file write_generated may remove as stale.
+RECURSIVE_TEMPLATES = (
+    ("recursive_arm.h.j2", "opcount_arm.h"),
+    ("recursive_chain.c.j2", "chain.c"),
+    ("recursive_Makefile.j2", "Makefile"),
+    ("recursive_README.md.j2", "README.md"),
+)
 
 _STEM_FIELD = {"q": "q", "qd": "qd", "q_des": "q_des", "qd_des": "qd_des", "qdd_des": "qdd_des"}
 
@@ -67,23 +77,31 @@ def _environment() -> jinja2.Environment:
                               keep_trailing_newline=True, trim_blocks=True, lstrip_blocks=True, autoescape=False)
 
 
-def _own_fields(i: int, S: ArmSymbols) -> dict[sp.Symbol, str]:
-    k = i - 1
-    return {getattr(S, stem)[k]: f"own->{field}" for stem, field in _STEM_FIELD.items()}
+@lru_cache(maxsize=8)
+def _vectors(dof: int) -> tuple[tuple[sp.Symbol, ...], ...]:
+    """q, s, c and the sample's vectors (_STEM_FIELD order), built once per N: each ArmSymbols
+    property makes a fresh tuple, and rebuilding them per step made generation cubic in N."""
+    S = ArmSymbols(dof)
+    return (S.q, S.s, S.c, *(getattr(S, stem) for stem in _STEM_FIELD))
+
+
+def _own_fields(i: int, dof: int) -> dict[sp.Symbol, str]:
+    sample = _vectors(dof)[3:]
+    return {vec[i - 1]: f"own->{field}" for vec, field in zip(sample, _STEM_FIELD.values())}
 
 
 def _step_body(step: Step, dof: int, received: dict[sp.Symbol, str], local_memory: dict[sp.Symbol, str]) -> dict:
     """Statements of one step: trig, quantities, and what it writes to memory and its message."""
-    S = ArmSymbols(dof)
+    angles, sines, cosines = _vectors(dof)[:3]
     i = step.controller
-    names = {**_own_fields(i, S), **received, **local_memory}
+    names = {**_own_fields(i, dof), **received, **local_memory}
     computed = {q.symbol for q in step.quantities}
     leaves = {s for q in step.quantities for s in q.operands if s not in computed}
     trig = []
     for k in range(dof):
-        for sym, fn in ((S.s[k], "sin"), (S.c[k], "cos")):
+        for sym, fn in ((sines[k], "sin"), (cosines[k], "cos")):
             if sym in leaves:
-                angle = S.q[k]
+                angle = angles[k]
                 source = names.get(angle)
                 if source is None:
                     raise AssertionError(f"{step.name} needs {sym} but holds no q{k + 1}")
@@ -141,9 +159,9 @@ def generate_recursive(dof: int, add_cost: float | int = 1, mul_cost: float | in
         tau = scheme.program.outputs[i - 1]
         f_ops, b_ops = fwd.ops, bwd.ops
         control = lambda st: dag_count(q for q in st.quantities if q.name.startswith("u_"))  # noqa: E731
-        fc_f = FunctionCount(f"joint_{i}.c", f"opc_k{i}_forward", f"{i}.forward", f_ops, control(fwd),
+        fc_f = FunctionCount(joint_file(i), f"opc_k{i}_forward", f"{i}.forward", f_ops, control(fwd),
                              len(f_body["trig"]), f_ops.cost(add_cost, mul_cost))
-        fc_b = FunctionCount(f"joint_{i}.c", f"opc_k{i}_backward", f"{i}.backward", b_ops, control(bwd),
+        fc_b = FunctionCount(joint_file(i), f"opc_k{i}_backward", f"{i}.backward", b_ops, control(bwd),
                              len(b_body["trig"]), b_ops.cost(add_cost, mul_cost))
         counts += [fc_f, fc_b]
         joints.append({
@@ -164,17 +182,12 @@ def generate_recursive(dof: int, add_cost: float | int = 1, mul_cost: float | in
         "total": sum((j["total"] for j in joints), OpCount()),
     }
     env = _environment()
-    files = {
-        "opcount_arm.h": env.get_template("recursive_arm.h.j2").render(context, file="opcount_arm.h"),
-        "chain.c": env.get_template("recursive_chain.c.j2").render(context, file="chain.c"),
-        "Makefile": env.get_template("recursive_Makefile.j2").render(context, file="Makefile"),
-        "README.md": env.get_template("recursive_README.md.j2").render(context, file="README.md"),
-    }
+    files = {name: env.get_template(template).render(context, file=name) for template, name in RECURSIVE_TEMPLATES}
     joint_template = env.get_template("recursive_joint.c.j2")
     for joint in joints:
-        name = f"joint_{joint['index']}.c"
+        name = joint_file(joint["index"])
         files[name] = joint_template.render(context, joint=joint, file=name)
-    files["CMakeLists.txt"] = cmake_lists(env, context, files)
+    files[CMAKE_FILE] = cmake_lists(env, context, files)
     notes = ("form 'recursive': each K_i computes link i only; run forward 1..N, then backward N..1 "
              "(opc_recursive_control in chain.c does it in one process)",)
     return GeneratedCode(dof, "recursive", None, add_cost, mul_cost, MappingProxyType(files), tuple(counts), notes)

@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 import os
 import shutil
+import stat
 import subprocess
 from functools import cache
 
@@ -18,7 +19,7 @@ from oracles import rnea
 from opcount import PlanarArm
 from opcount.cbuild import CompiledArm, CompilerNotFound, ControlInputs, Gains, load_folder, load_generated
 from opcount.cli import cli
-from opcount.codegen import bake_program, fold_scaled, generate, write_generated
+from opcount.codegen import bake_program, check_output_folder, fold_scaled, generate, write_generated
 from opcount.counting import OpCount, dag_count
 from opcount.errors import InvalidInputError, OpcountError
 from opcount.forms import controller_counts, form_program
@@ -448,7 +449,7 @@ def test_cli_fills_an_existing_empty_folder(tmp_path):
     (["--dof", "3", "--form", "tree"], "not generated"),
     (["--dof", "3", "--form", "central"], "always generated"),
     (["--dof", "2", "--masses", "1,-1", "--lengths", "1,1"], "positive"),
-    (["--dof", "3", "--masses", "1,1", "--lengths", "1,1"], "--dof is 3"),
+    (["--dof", "3", "--masses", "1,1", "--lengths", "1,1"], "--masses has 2 values for 3 links"),
     (["--dof", "3", "--params", "missing.toml"], "not found"),
 ])
 def test_cli_bad_input_is_one_line_exit_2(args, message, tmp_path):
@@ -471,6 +472,120 @@ def test_cli_out_in_missing_folder_is_refused(tmp_path):
     result = CliRunner().invoke(cli, ["generate", "--dof", "1", "--out", str(tmp_path / "no" / "x")])
     assert result.exit_code == 2 and "does not exist" in result.output
     assert not (tmp_path / "no").exists()
+
+
+def _refused(result, *words):
+    """Exit 2 with exactly one line on stderr, containing every one of `words`."""
+    assert result.exit_code == 2, result.output
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("opcount: error: "), result.stderr
+    assert all(w in lines[0] for w in words), lines[0]
+
+
+def _snapshot(folder):
+    """Every entry (hidden ones too): its type and, for a regular file, its bytes."""
+    out = {}
+    for p in folder.iterdir():
+        mode = os.lstat(p).st_mode
+        out[p.name] = (stat.S_IFMT(mode), p.read_bytes() if stat.S_ISREG(mode) else None)
+    return out
+
+
+@pytest.mark.parametrize("kind", ["folder", "symlink", "fifo"])
+def test_failed_force_replaces_nothing(tmp_path, kind):
+    # Every target is checked before any is replaced: a folder, symlink or pipe where a generated
+    # file goes is refused by name, and the folder stays exactly as it was (no temporary left).
+    out, runner = tmp_path / "gp", CliRunner()
+    assert runner.invoke(cli, ["generate", "--dof", "3", "--out", str(out)]).exit_code == 0
+    (out / "joint_3.c").unlink()
+    if kind == "folder":
+        (out / "joint_3.c").mkdir()
+    elif kind == "symlink":
+        (tmp_path / "elsewhere.c").write_text("mine")
+        (out / "joint_3.c").symlink_to(tmp_path / "elsewhere.c")
+    else:
+        os.mkfifo(out / "joint_3.c")
+    before = _snapshot(out)
+    result = runner.invoke(cli, ["generate", "--dof", "3", "--form", "paper", "--out", str(out), "--force"])
+    _refused(result, str(out / "joint_3.c"))
+    assert _snapshot(out) == before
+    assert kind != "symlink" or (tmp_path / "elsewhere.c").read_text() == "mine"
+
+
+def test_force_removes_only_stale_files_generate_could_write(tmp_path):
+    out, runner = tmp_path / "arm", CliRunner()
+    assert runner.invoke(cli, ["generate", "--dof", "4", "--out", str(out)]).exit_code == 0
+    # The user's copies carry the marker, but generate never writes files of these names.
+    copies = {"joint_1_backup.c": "joint_1.c", "my_central_v1.c": "central.c", "joint_03.c": "joint_3.c",
+              "Makefile.orig": "Makefile", "chain.c~": "central.c"}
+    for copy, original in copies.items():
+        shutil.copy(out / original, out / copy)
+    kept = {copy: (out / copy).read_bytes() for copy in copies}
+    (out / "joint_4.c").write_text("/* the user's own joint 4, no marker */\n")
+    result = runner.invoke(cli, ["generate", "--dof", "2", "--out", str(out), "--force"])
+    assert result.exit_code == 0, result.output
+    assert not (out / "joint_3.c").exists()  # stale, named like ours, marked: removed
+    assert (out / "joint_4.c").read_text().startswith("/* the user's own")
+    assert {copy: (out / copy).read_bytes() for copy in copies if (out / copy).exists()} == kept
+
+
+@pytest.mark.parametrize("form", ["cse", "recursive"])
+def test_cli_checks_the_folder_before_generating(tmp_path, monkeypatch, form):
+    def too_early(*args, **kwargs):
+        raise AssertionError("generated before checking --out")
+
+    monkeypatch.setattr("opcount.cli.generate.generate", too_early)
+    monkeypatch.setattr("opcount.recursive_codegen.generate_recursive", too_early)
+    (tmp_path / "full").mkdir()
+    (tmp_path / "full" / "notes.txt").write_text("mine")
+    (tmp_path / "file").write_text("mine")
+    for out, words in ((tmp_path / "full", ["not empty"]), (tmp_path / "file", ["not a folder"]),
+                       (tmp_path / "no" / "x", ["does not exist"])):
+        result = CliRunner().invoke(cli, ["generate", "--dof", "2", "--form", form, "--out", str(out)])
+        _refused(result, str(out), *words)
+    assert (tmp_path / "full" / "notes.txt").read_text() == "mine" and (tmp_path / "file").read_text() == "mine"
+
+
+def test_check_output_folder(tmp_path):
+    assert check_output_folder(tmp_path / "new") == tmp_path / "new" and not (tmp_path / "new").exists()
+    (tmp_path / "x").write_text("")
+    with pytest.raises(InvalidInputError, match="not empty"):
+        check_output_folder(tmp_path)
+    assert check_output_folder(tmp_path, force=True) == tmp_path
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["x"]  # the write probe is gone
+
+
+def test_cli_out_dot_and_a_symlinked_folder_are_filled(tmp_path, monkeypatch):
+    (tmp_path / "here").mkdir()
+    monkeypatch.chdir(tmp_path / "here")
+    result = CliRunner().invoke(cli, ["generate", "--dof", "2", "--out", "."])
+    assert result.exit_code == 0, result.output
+    assert (tmp_path / "here" / "joint_2.c").is_file()
+    (tmp_path / "target").mkdir()
+    (tmp_path / "link").symlink_to(tmp_path / "target", target_is_directory=True)
+    for extra in ([], ["--force"]):
+        result = CliRunner().invoke(cli, ["generate", "--dof", "2", "--out", str(tmp_path / "link"), *extra])
+        assert result.exit_code == 0, result.output
+    assert (tmp_path / "link").is_symlink() and (tmp_path / "target" / "joint_2.c").is_file()
+    assert not [p for p in (tmp_path / "target").iterdir() if p.name.startswith(".")]
+
+
+@pytest.mark.parametrize("out,words", [("", ["name is empty"]), ("a" * 300, ["File name too long"]),
+                                       ("dangling", ["dangling", "symbolic link"])])
+def test_cli_bad_folder_names_are_one_line(tmp_path, monkeypatch, out, words):
+    monkeypatch.chdir(tmp_path)  # empty: "" must not silently mean it
+    if out == "dangling":
+        (tmp_path / "dangling").symlink_to(tmp_path / "nowhere")
+    before = _snapshot(tmp_path)
+    _refused(CliRunner().invoke(cli, ["generate", "--dof", "2", "--out", out]), *words)
+    assert _snapshot(tmp_path) == before
+
+
+def test_generate_help_offers_only_generated_forms():
+    result = CliRunner().invoke(cli, ["generate", "--help"])
+    assert result.exit_code == 0
+    assert "[cse|paper|recursive]" in result.output and "'recursive'" in result.output
+    assert "tree" not in result.output and "paper-terms" not in result.output
 
 
 def test_cli_bake_params_from_toml(tmp_path):

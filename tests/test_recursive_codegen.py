@@ -155,6 +155,19 @@ def test_generate_cli(tmp_path, monkeypatch):
     assert bad.exit_code == 2 and len(bad.stderr.strip().splitlines()) == 1
 
 
+def test_generation_builds_each_symbol_vector_a_bounded_number_of_times(monkeypatch):
+    # The printer and the trig lookup used to rebuild every N-long symbol vector for each of the
+    # 2N steps (and inside loops over joints): cubic in N, 33 s at N = 100. Now once per N.
+    from opcount.newton_euler import ArmSymbols
+
+    calls = []
+    vec = ArmSymbols._vec
+    monkeypatch.setattr(ArmSymbols, "_vec", lambda self, stem: calls.append(stem) or vec(self, stem))
+    n = 37
+    generate_recursive(n)
+    assert len(calls) <= 10 * n
+
+
 # --- simulation --------------------------------------------------------------------------------
 
 

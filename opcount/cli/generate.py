@@ -4,19 +4,31 @@ from __future__ import annotations
 
 import click
 
-from ..codegen import check_generated_form, generate, write_generated
-from ..errors import InvalidInputError
-from ..forms import FORMS
-from .options import arm_from_options, arm_options, cost_options, dof_option, form_option
+from ..codegen import GENERATED_FORMS, NOT_GENERATED, check_output_folder, generate, write_generated
+from .options import arm_from_options, arm_options, cost_options, dof_option
 from .render import emit, note, track
 
 __all__ = ["command"]
 
+#: The forms this command writes ('recursive': opcount.recursive_codegen).
+FORMS = (*GENERATED_FORMS, "recursive")
+
+
+class _FormChoice(click.Choice):
+    """Only the generated forms; an analyzer-only form is refused with the reason, not just "invalid"."""
+
+    def convert(self, value, param, ctx):
+        if value in NOT_GENERATED:
+            self.fail(NOT_GENERATED[value], param, ctx)
+        return super().convert(value, param, ctx)
+
 
 @click.command("generate")
 @dof_option(required=False)
-@click.option("--out", "out", type=str, required=True, help="Folder to write (created; must be empty or new).")
-@form_option(default="cse", choices=FORMS)
+@click.option("--out", "out", type=str, required=True,
+              help="Folder to write: new, or empty (with --force: one holding an earlier generation).")
+@click.option("--form", "form", type=_FormChoice(FORMS), default="cse", show_default=True,
+              help="What each controller evaluates (see README, Generated C).")
 @arm_options
 @click.option("--bake-params", is_flag=True,
               help="Fold the numeric masses, lengths and g into the code as constants.")
@@ -25,8 +37,9 @@ __all__ = ["command"]
 def command(dof, out, form, masses, lengths, gravity, params, bake_params, force, add_cost, mul_cost):
     """Write C99 controllers: joint_<i>.c per joint (Eq. 4), central.c, messages, header, Makefile.
 
-    Forms: 'cse' (correct dynamics, each quantity once) or 'paper' (the paper's balance,
-    wrong for N >= 3). The header comment of every file states its operation counts.
+    Forms: 'cse' (correct dynamics, each quantity once), 'paper' (the paper's balance,
+    wrong for N >= 3) or 'recursive' (a forward and a backward step per joint, chained by
+    chain.c). The header comment of every file states its operation counts.
     """
     if dof is None and not (masses or lengths or params):
         raise click.UsageError("give --dof N (or arm parameters that fix N)")
@@ -34,15 +47,12 @@ def command(dof, out, form, masses, lengths, gravity, params, bake_params, force
         raise click.BadParameter("form 'recursive' reads its parameters at run time; drop --bake-params",
                                  param_hint="'--bake-params'")
     arm = arm_from_options(dof, masses, lengths, gravity, params)
+    check_output_folder(out, force)  # now, not after the generation (tens of seconds at large N)
     if bake_params and not (masses or lengths or params or gravity):
         note(f"baking the default arm: masses {list(arm.masses)}, lengths {list(arm.lengths)}, g {arm.gravity}")
     if form == "recursive":
         _recursive(arm, out, force, add_cost, mul_cost)
         return
-    try:
-        check_generated_form(form)
-    except InvalidInputError as exc:
-        raise click.BadParameter(str(exc), param_hint="'--form'") from None
     code = generate(
         arm.dof, form=form, arm=arm, bake_params=bake_params, add_cost=add_cost, mul_cost=mul_cost,
         progress=lambda items, total: track(items, total, "generating joint controllers"),

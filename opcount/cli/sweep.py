@@ -80,8 +80,8 @@ def check_holdout(fit_dofs, holdout, degree: int | None = None) -> None:
                                  param_hint="'--holdout'")
     n = len(set(fit_dofs))
     if degree is not None and n < degree + 1:
-        raise click.UsageError(f"a degree-{degree} polynomial has {degree + 1} coefficients; "
-                               f"{n} {'N' if n == 1 else 'values of N'} cannot fix them (lower --degree or widen --dof)")
+        raise click.UsageError(f"a degree-{degree} polynomial has {degree + 1} coefficients; {n} "
+                               f"{'N' if n == 1 else 'values of N'} cannot fix them (lower --degree or widen --dof)")
 
 
 def fit_all(result: SweepResult, fit_dofs, holdout, degree, quantity) -> list[FitComparison]:
