@@ -22,7 +22,10 @@ delay, follow an *accounting* (`controller_cost`):
            shared ``central`` form; ``paper`` is the DAG of its own program.
 
 PID costs the same under both: per joint 5 additions and 4 multiplications (two error
-differences, the integral update I += dt*e, and kp*e + kv*ed + ki*I).
+differences, the integral update I += dt*e, and kp*e + kv*ed + ki*I). So does ``recursive``:
+its own count, the 2N sweep steps in sequence with every quantity once (199 units on the 3R
+arm), since the split has no inlined-tree version; under ``paper`` it is therefore not on the
+basis of ``distributed`` and ``central`` (1476, 2276), under ``honest`` it is (``central``: 199).
 """
 
 from __future__ import annotations
@@ -326,10 +329,16 @@ def default_pid_gains(arm: PlanarArm, q_ref, kp) -> tuple[tuple[float, ...], tup
     M = mass_matrix(arm, q_ref)
     out_p, out_v, out_i = [], [], []
     for i, k in enumerate(kp):
+        if not (math.isfinite(k) and k >= 0):
+            raise InvalidInputError(f"kp must be finite and >= 0, got {k:g}")
         w, J = math.sqrt(k), float(M[i, i])
-        out_p.append(3 * J * w * w)
-        out_v.append(3 * J * w)
-        out_i.append(J * w ** 3)
+        gains = (3 * J * w * w, 3 * J * w, J * w * w * w)  # w * w * w: inf on overflow, where ** raises
+        if not all(map(math.isfinite, gains)):
+            raise InvalidInputError(f"the default PID gains for kp = {k:g} overflow: give --pid-kp, --pid-kv "
+                                    f"and --pid-ki, or a smaller kp")
+        out_p.append(gains[0])
+        out_v.append(gains[1])
+        out_i.append(gains[2])
     return tuple(out_p), tuple(out_v), tuple(out_i)
 
 

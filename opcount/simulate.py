@@ -14,6 +14,11 @@ sqrt((1/T) integral e^2 dt) by the trapezoid rule over those steps, and max erro
 
 A run whose state stops being finite, or whose error exceeds ``divergence_limit`` (rad) at a
 sample, is stopped and reported as diverged, with when and why; it gets no error figures.
+
+The amount of work is bounded before anything is built or allocated (`check_work`): a run of one
+controller takes at most `MAX_SAMPLES` controller samples (each one a call from Python) and
+`max_plant_steps` (N) plant steps, counted after the plant step is reduced for the fastest
+closed-loop rate (every step's state is kept).
 """
 
 from __future__ import annotations
@@ -47,6 +52,10 @@ __all__ = [
     "DEFAULT_INITIAL_ERROR",
     "DEFAULT_DURATION",
     "DEFAULT_DIVERGENCE_LIMIT",
+    "MAX_SAMPLES",
+    "MAX_PLANT_STEPS",
+    "max_plant_steps",
+    "check_work",
     "Scenario",
     "Timing",
     "ControllerRun",
@@ -64,6 +73,16 @@ DEFAULT_PLANT_STEP = 1e-4  # s
 DEFAULT_INITIAL_ERROR = 0.0  # rad
 DEFAULT_DURATION = 10.0  # s
 DEFAULT_DIVERGENCE_LIMIT = 10.0  # rad
+# Limits per controller run. A sample costs ~20 us of Python (2e6: ~40 s; the default pid run is
+# 0.48e6); a kept plant step ~180 bytes on the 3R arm (1e7: ~2 GB), and the state grows with N.
+MAX_SAMPLES = 2_000_000
+MAX_PLANT_STEPS = 10_000_000  # for N <= 3; 3e7 / N above (`max_plant_steps`)
+
+
+def max_plant_steps(dof: int) -> int:
+    """The limit on plant steps per run for an N-joint arm: `MAX_PLANT_STEPS`, scaled down as
+    3e7 / N beyond N = 3 so the kept states stay as large as the 3R arm's at most."""
+    return min(MAX_PLANT_STEPS, 30_000_000 // max(1, dof))
 
 
 def critically_damped_error(t, e0, ed0, kp):
@@ -108,12 +127,12 @@ class Scenario:
             raise InvalidInputError(f"duration must be positive, got {self.duration}")
         for name in ("kp", "kv", "initial_error", "initial_rate_error"):
             object.__setattr__(self, name, per_joint(name.replace("_", " "), getattr(self, name), n))
-        if any(k < 0 for k in (*self.kp, *self.kv)):
-            raise InvalidInputError("gains kp and kv must be >= 0")
+        _check_gains("gains kp and kv", kp=self.kp, kv=self.kv)
         if self.pid_gains is not None:
             gains = tuple(per_joint(f"pid {k}", g, n) for k, g in zip(("kp", "kv", "ki"), self.pid_gains))
             if len(gains) != 3:
                 raise InvalidInputError("pid gains: need kp, kv and ki")
+            _check_gains("PID gains", **dict(zip(("pid kp", "pid kv", "pid ki"), gains)))
             object.__setattr__(self, "pid_gains", gains)
 
     def initial_state(self) -> np.ndarray:
@@ -128,6 +147,14 @@ class Scenario:
         return default_pid_gains(self.arm, self.trajectory.at(0.0)[0], self.kp)
 
 
+def _check_gains(what: str, **gains: Sequence[float]) -> None:
+    """Every gain finite (per_joint saw to that) and >= 0: a negative one is a typo, not a law."""
+    for name, values in gains.items():
+        bad = [v for v in values if not v >= 0]
+        if bad:
+            raise InvalidInputError(f"{what} must be >= 0, got {name} = {bad[0]:g}")
+
+
 def default_scenario(arm: PlanarArm | None = None, duration: float = DEFAULT_DURATION, kp=DEFAULT_KP,
                      kv=None, initial_error=DEFAULT_INITIAL_ERROR, initial_rate_error=0.0,
                      trajectory: SinusoidalTrajectory | None = None, pid_gains=None) -> Scenario:
@@ -137,6 +164,7 @@ def default_scenario(arm: PlanarArm | None = None, duration: float = DEFAULT_DUR
 
     arm = arm or default_arm(3)
     kp = per_joint("kp", kp, arm.dof)
+    _check_gains("gains kp and kv", kp=kp)  # before the square root below
     kv = tuple(2 * math.sqrt(k) for k in kp) if kv is None else per_joint("kv", kv, arm.dof)
     return Scenario(arm, trajectory or default_trajectory(arm.dof), duration, kp, kv,
                     per_joint("initial error", initial_error, arm.dof),
@@ -200,9 +228,18 @@ class Timing:
                                  f"(timing model; pipelined period {r.period:g} s)")
         ts = td if self.ts is None else self.ts
         if not ts > 0:
-            raise InvalidInputError(
-                f"{controller}: sampling period T_s = T_d = {td:g} s; give --ts, or a positive time per unit"
-            )
+            # Only T_s = T_d = 0 gets here; say which of the inputs made T_d zero.
+            if self.td is not None:
+                why, fix = "--td 0", "a positive --td"
+            elif c.cost == 0:
+                why = f"a cost of 0 units: add cost {self.add_cost:g}, mul cost {self.mul_cost:g}"
+                fix = "positive cost weights, or --td"
+            elif controller == "recursive":
+                why = "a time per unit and a hop latency of 0"
+                fix = "a positive --time-per-unit or --hop-latency, or --td"
+            else:
+                why, fix = "a time per unit of 0", "a positive --time-per-unit, or --td"
+            raise InvalidInputError(f"{controller}: sampling period T_s = T_d = 0 s (from {why}); give --ts, {fix}")
         return ts, td, c.cost, c.basis
 
 
@@ -352,9 +389,16 @@ class SimulationResult:
                            "phase": list(t.phase), "offset": list(t.offset)},
             "kp": list(s.kp), "kv": list(s.kv), "initial_error": list(s.initial_error),
             "initial_rate_error": list(s.initial_rate_error),
-            "pid_gains": [list(g) for g in s.resolved_pid_gains()],
+            "pid_gains": _pid_gains_or_none(s),
             "runs": runs, "notes": list(self.notes),
         }
+
+
+def _pid_gains_or_none(scenario: Scenario):
+    try:
+        return [list(g) for g in scenario.resolved_pid_gains()]
+    except InvalidInputError:  # default gains that overflow (huge kp) are reported only if pid runs
+        return None
 
 
 def _run(controller, plant, scenario: Scenario, ts: float, td: float, h_max: float,
@@ -363,10 +407,7 @@ def _run(controller, plant, scenario: Scenario, ts: float, td: float, h_max: flo
     n = scenario.arm.dof
     duration = scenario.duration
     eps = 1e-9 * min(ts, duration)
-    samples = max(1, math.ceil(duration / ts - 1e-9))
-    # Rows: one per RK4 step; a segment of length L takes ceil(L/h) <= L/h + 1 steps and there
-    # are at most two segments per period (one torque switch).
-    capacity = 2 + math.ceil(duration / h_max) + 2 * samples
+    samples, capacity = (math.ceil(v) for v in _work(duration, ts, h_max))  # finite: check_work
     xs = np.empty((capacity, 2 * n))
     x = scenario.initial_state()
     xs[0] = x
@@ -440,6 +481,44 @@ def _run(controller, plant, scenario: Scenario, ts: float, td: float, h_max: flo
     return times, xs[:row].copy(), taus, diverged, k + 1
 
 
+def _work(duration: float, ts: float, h: float) -> tuple[float, float]:
+    """(controller samples, plant steps) of a run, as floats (inf when a step is below float
+    resolution); steps are an upper bound, the rows `_run` allocates."""
+    with np.errstate(over="ignore", divide="ignore"):
+        samples = max(1.0, float(np.ceil(np.float64(duration) / ts - 1e-9)))
+        # Rows: one per RK4 step; a segment of length L takes ceil(L/h) <= L/h + 1 steps and there
+        # are at most two segments per period (one torque switch).
+        steps = 2.0 + float(np.ceil(np.float64(duration) / h)) + 2.0 * samples
+    return samples, steps
+
+
+def _count(x: float) -> str:
+    return f"{x:.3g}" if math.isfinite(x) else "more than 1e308"  # a step below float resolution
+
+
+def check_work(name: str, scenario: Scenario, ts: float, h: float, plant_step: float) -> None:
+    """Raise `InvalidInputError` if a run of `name` (sampled every `ts`, plant step `h`, reduced
+    from `plant_step` or not) needs more than `MAX_SAMPLES` samples or `max_plant_steps` steps."""
+    duration, dof = scenario.duration, scenario.arm.dof
+    samples, steps = _work(duration, ts, h)
+    if not samples <= MAX_SAMPLES:
+        raise InvalidInputError(
+            f"{name}: the run needs {_count(samples)} controller samples (T_s = {ts:.3g} s over {duration:g} s; "
+            f"limit {MAX_SAMPLES:,}): give a longer --ts or shorten --duration")
+    limit = max_plant_steps(dof)
+    if not steps <= limit:
+        # name what dominates: the steps between samples (2 per period at most) or the step itself
+        if 2 * samples > steps / 2:
+            fix = f"T_s = {ts:.3g} s: give a longer --ts or shorten --duration"
+        elif h < plant_step:
+            fix = (f"its plant step is {h:.3g} s, reduced from --plant-step for its fastest closed-loop rate: "
+                   f"lower the gains or shorten --duration")
+        else:
+            fix = "raise --plant-step or shorten --duration"
+        raise InvalidInputError(f"{name}: the run needs up to {_count(steps)} plant steps "
+                                f"(limit {limit:,} for N = {dof}); {fix}")
+
+
 def simulate(scenario: Scenario, controllers: Sequence[str] = CONTROLLERS, timing: Timing = Timing(),
              plant_step: float = DEFAULT_PLANT_STEP, backend: str = "auto",
              divergence_limit: float = DEFAULT_DIVERGENCE_LIMIT,
@@ -470,33 +549,31 @@ def simulate(scenario: Scenario, controllers: Sequence[str] = CONTROLLERS, timin
     Returns
     -------
     SimulationResult
+
+    Raises
+    ------
+    InvalidInputError
+        On a bad timing or a run over the work limits (`check_work`), before anything is compiled or run.
     """
     import time
 
-    if not controllers:
-        raise InvalidInputError("no controller to simulate")
-    for name in controllers:
-        if name not in CONTROLLERS + EXTRA_CONTROLLERS:
-            raise InvalidInputError(f"unknown controller {name!r}; choose from "
-                                    f"{', '.join(CONTROLLERS + EXTRA_CONTROLLERS)}")
-    if not (math.isfinite(plant_step) and plant_step > 0):
-        raise InvalidInputError(f"plant step must be > 0, got {plant_step}")
     if not (divergence_limit > 0):
         raise InvalidInputError("divergence limit must be > 0")
     arm = scenario.arm
-    timings = {name: timing.resolve(name, arm.dof) for name in dict.fromkeys(controllers)}
+    timings, steps, pid_gains = _check_all(scenario, controllers, timing, plant_step)
     plant = make_plant(arm, backend)
     notes = []
     if plant.backend != "c" and backend == "auto":
         notes.append("no working C compiler: the plant is integrated in Python (slower)")
-    pid_gains = scenario.resolved_pid_gains() if "pid" in controllers else None
     runs = []
     for name, (ts, td, cost, basis) in timings.items():
         ctrl, reason = make_controller(name, arm, scenario.kp, scenario.kv, pid_gains, backend)
         if reason:
             notes.append(f"{name}: the generated C could not be used ({reason}); the same program ran in Python")
-        wrap = None if progress is None else (lambda it, total, _n=name: progress(it, total, f"simulate {_n}"))
-        h = min(plant_step, 0.5 / _fastest_rate(name, scenario, pid_gains))
+        # one bar per controller, named by it (the caller's `progress` may relabel: the sweep does)
+        wrap = None if progress is None else (
+            lambda it, total, _d=f"{name} (T_s {ts:.3g} s)": progress(it, total, _d))
+        h = steps[name]
         if h < plant_step:
             notes.append(f"{name}: plant step reduced to {h:.3g} s to resolve its fastest closed-loop rate "
                          f"(RK4 at h x rate <= 0.5)")
@@ -508,6 +585,31 @@ def simulate(scenario: Scenario, controllers: Sequence[str] = CONTROLLERS, timin
                                   xs[:, arm.dof:], taus, q_des, diverged, samples, wall, h))
     result = SimulationResult(scenario, timing, plant.backend, plant_step, tuple(runs), tuple(notes))
     return replace(result, notes=tuple(notes) + _comparison_notes(result)) if comparisons else result
+
+
+def _check_all(scenario: Scenario, controllers: Sequence[str], timing: Timing, plant_step: float):
+    """Every controller's timing and amount of work, checked before anything is compiled,
+    allocated or run: ({name: (T_s, T_d, cost, basis)}, {name: plant step}, PID gains or None)."""
+    if not controllers:
+        raise InvalidInputError("no controller to simulate")
+    for name in controllers:
+        if name not in CONTROLLERS + EXTRA_CONTROLLERS:
+            raise InvalidInputError(f"unknown controller {name!r}; choose from "
+                                    f"{', '.join(CONTROLLERS + EXTRA_CONTROLLERS)}")
+    if not (math.isfinite(plant_step) and plant_step > 0):
+        raise InvalidInputError(f"plant step must be > 0, got {plant_step}")
+    pid_gains = scenario.resolved_pid_gains() if "pid" in controllers else None
+    timings = {name: timing.resolve(name, scenario.arm.dof) for name in dict.fromkeys(controllers)}
+    steps = {name: _plant_step(name, scenario, pid_gains, plant_step) for name in timings}
+    for name, (ts, *_) in timings.items():
+        check_work(name, scenario, ts, steps[name], plant_step)
+    return timings, steps, pid_gains
+
+
+def _plant_step(name: str, scenario: Scenario, pid_gains, plant_step: float) -> float:
+    """`plant_step`, lowered so that h x (fastest closed-loop rate) <= 0.5 (0 if the rate overflows)."""
+    rate = _fastest_rate(name, scenario, pid_gains)
+    return min(plant_step, 0.5 / rate) if math.isfinite(rate) else 0.0
 
 
 def _fastest_rate(name: str, scenario: Scenario, pid_gains) -> float:
@@ -548,6 +650,20 @@ def _comparison_notes(result: SimulationResult) -> tuple[str, ...]:
         source = "its own cost" if result.timing.td is None else "--td, not its cost"
         out.append(f"pid: T_d from {source} ({result.run('pid').cost} units per joint: 5 adds, 4 mults); "
                    f"{fig('pid')}")
+    if "recursive" in names:
+        # its count has no inlined-tree version: say whether the others' delays are on its basis
+        r, t = result.run("recursive"), result.timing
+        own = f"its own count ({r.cost} units in sequence, every quantity once, under either accounting)"
+        hops = f"hops of {t.hop_latency:g} s"
+        if t.td is not None:
+            source = "--td, not its cost"
+        elif t.accounting == "paper":
+            central = controller_cost("central", result.scenario.arm.dof, "paper", t.add_cost, t.mul_cost).cost
+            source = (f"{own} plus {hops}: not the paper accounting's inlined trees that distributed and "
+                      f"central pay (central: {central} units)")
+        else:
+            source = f"{own} plus {hops}: the basis of honest central"
+        out.append(f"recursive: T_d from {source}; {fig('recursive')}")
     if "paper" in names and result.scenario.arm.dof >= 3:
         out.append(f"paper: the paper's moment balance (wrong for N >= 3); {fig('paper')}")
     return tuple(out)
@@ -584,7 +700,8 @@ def sweep_time_per_unit(scenario: Scenario, values: Sequence[float], controllers
                         backend: str = "auto", divergence_limit: float = DEFAULT_DIVERGENCE_LIMIT,
                         progress: Callable[[Iterable, int, str], Iterable] | None = None) -> SweepResult:
     """`simulate` once per time per unit in `values` (> 0 each; `timing.td` must be None, since
-    the delay is what is swept), keeping only the error figures (all joints together)."""
+    the delay is what is swept), keeping only the error figures (all joints together). Every value's
+    timing and work is checked before the first run; `progress` gets one bar per run."""
     if timing.td is not None:
         raise InvalidInputError("a time-per-unit sweep varies T_d: do not fix T_d as well")
     values = tuple(float(v) for v in values)
@@ -592,10 +709,17 @@ def sweep_time_per_unit(scenario: Scenario, values: Sequence[float], controllers
         raise InvalidInputError("time per unit values must be positive")
     rows, notes = [], []
     pairs = [(v, c) for v in values for c in dict.fromkeys(controllers)]
-    it = pairs if progress is None else progress(pairs, len(pairs), "sweep")
-    for value, name in it:
+    for value in values:  # every run's timing and work, before the first one
+        try:
+            _check_all(scenario, list(dict.fromkeys(controllers)), replace(timing, time_per_unit=value), plant_step)
+        except InvalidInputError as exc:
+            raise InvalidInputError(f"at {value:g} s per unit: {exc}") from None
+    for i, (value, name) in enumerate(pairs, 1):
+        # one bar per run, named by its controller and value, and where it is in the sweep
+        label = f"sweep {i}/{len(pairs)}: {name}, {value:g} s per unit"
+        wrap = None if progress is None else (lambda it, total, _desc, _d=label: progress(it, total, _d))
         result = simulate(scenario, [name], replace(timing, time_per_unit=value), plant_step, backend,
-                          divergence_limit, comparisons=False)
+                          divergence_limit, progress=wrap, comparisons=False)
         run = result.runs[0]
         rms, mx = run.rms_error(), run.max_error()
         rows.append({

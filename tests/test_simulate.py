@@ -13,6 +13,7 @@ from click.testing import CliRunner
 from opcount import PlanarArm, default_arm
 from opcount.cli import cli
 from opcount.controllers import controller_cost, python_law
+from opcount.errors import InvalidInputError
 from opcount.forms import controller_counts
 from opcount.simulate import Timing, critically_damped_error, default_scenario, simulate, sweep_time_per_unit
 from opcount.trajectory import default_trajectory
@@ -309,3 +310,132 @@ def test_defaults_are_documented_values():
     assert s.kv == tuple(2 * math.sqrt(k) for k in s.kp)
     t = s.trajectory
     assert t.amplitude == (0.5,) * 3 and t.frequency == (0.2,) * 3
+
+
+# --- guards: bad input and too much work get one line, before anything is built or run -------------
+
+
+def _no_work(monkeypatch):
+    """Make compiling the plant or running a controller fail the test: a guard must come first."""
+    from opcount import simulate as sim
+
+    def refuse(*args, **kwargs):
+        raise AssertionError("work started before the input was checked")
+
+    monkeypatch.setattr(sim, "make_plant", refuse)
+    monkeypatch.setattr(sim, "_run", refuse)
+
+
+def one_error_line(res):
+    assert res.exit_code == 2, (res.exit_code, res.output, res.exception)
+    assert "Traceback" not in res.output
+    lines = res.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("opcount: error: "), lines
+    return lines[0]
+
+
+@pytest.mark.parametrize("args, words", [
+    (["--ts", "1e-12"], ["1e+13 controller samples", "limit 2,000,000", "--ts"]),
+    (["--ts", "1e-8", "--duration", "0.1"], ["1e+07 controller samples", "--ts", "--duration"]),
+    (["--td", "1e-300"], ["controller samples", "limit"]),
+    (["--time-per-unit", "1e-300"], ["controller samples", "limit"]),
+    (["--td", "5e-324"], ["more than 1e308 controller samples"]),  # T_s below float resolution
+    (["--kv", "1e12"], ["plant steps", "limit 10,000,000 for n = 3", "reduced", "gains"]),
+    (["--kp", "1e300", "-c", "distributed"], ["plant steps", "reduced", "gains"]),
+    (["--plant-step", "1e-300", "--ts", "1e-3"], ["plant steps", "--plant-step"]),
+    (["--ts", "1e-3", "--plant-step", "1e-7"], ["1e+08 plant steps", "--plant-step"]),
+    (["--sweep-time-per-unit", "1e-6,1e-300"], ["at 1e-300 s per unit", "controller samples"]),
+])
+def test_cli_too_much_work_is_refused_before_any_work(monkeypatch, args, words):
+    _no_work(monkeypatch)
+    line = one_error_line(CliRunner().invoke(cli, ["simulate", *args]))
+    assert all(w.lower() in line.lower() for w in words), line
+
+
+def test_work_limits_are_exact_and_admit_the_documented_runs():
+    from opcount.simulate import MAX_SAMPLES, _check_all, check_work, max_plant_steps
+
+    s = default_scenario(duration=1.0)
+    check_work("pid", s, 1.0 / MAX_SAMPLES, 1e-4, 1e-4)  # exactly the limit
+    with pytest.raises(InvalidInputError, match="2e\\+06 controller samples"):
+        check_work("pid", s, 1.0 / (MAX_SAMPLES + 1), 1e-4, 1e-4)
+    assert max_plant_steps(3) == 10_000_000 and max_plant_steps(6) == 5_000_000
+    # README and tests: the 10 s default runs (pid at 47.6 kHz), --ts 1e-3, the 6R pid at 100 kHz
+    everything = ("distributed", "central", "pid", "paper", "recursive")
+    for timing in (Timing(), Timing("honest"), Timing(ts=1e-3), Timing(time_per_unit=2e-5)):
+        _check_all(default_scenario(), everything, timing, 1e-4)
+    _check_all(default_scenario(default_arm(6), duration=0.1), ["pid"], Timing(ts=1e-5, td=0.0), 1e-4)
+
+
+@pytest.mark.parametrize("args, words, absent", [
+    (["--kp", "-1"], ["kp", ">= 0", "-1"], "math"),
+    (["--kp", "-1", "-c", "pid", "--ts", "1e-3"], ["kp", ">= 0"], "math"),
+    (["--kp", "1e300"], ["pid gains", "overflow"], "overflowerror"),
+    (["-c", "pid", "--ts", "1e-3", "--pid-kp", "-1", "--pid-kv", "1", "--pid-ki", "1"],
+     ["pid gains", ">= 0", "pid kp = -1"], "math"),
+    (["-c", "pid", "--ts", "1e-3", "--pid-kp", "1", "--pid-kv", "1", "--pid-ki", "-2"],
+     ["pid gains", "pid ki = -2"], "math"),
+    # T_s = T_d = 0: the hint names the input that made it zero
+    (["--td", "0"], ["--td 0", "a positive --td"], "time per unit"),
+    (["--time-per-unit", "0"], ["time per unit of 0", "--time-per-unit"], "--td 0"),
+    (["-c", "pid", "--add-cost", "0", "--mul-cost", "0"], ["cost of 0 units", "cost weights"], "time per unit"),
+    (["-c", "recursive", "--time-per-unit", "0"], ["hop latency", "--hop-latency"], "--td 0"),
+    # list options name the option as typed, once
+    (["--sweep-time-per-unit", "1e-6,x"], ["'--sweep-time-per-unit'", "'x' is not a number"], "--sweep:"),
+    (["--sweep-time-per-unit", ""], ["'--sweep-time-per-unit'"], "--sweep:"),
+    (["--sweep-time-per-unit", "0"], ["'--sweep-time-per-unit'", "positive"], "--sweep:"),
+    (["--kp", "1,x"], ["'--kp'", "'x' is not a number"], "--kp: "),
+])
+def test_cli_bad_gains_timing_and_lists_one_clear_line(monkeypatch, args, words, absent):
+    _no_work(monkeypatch)
+    line = one_error_line(CliRunner().invoke(cli, ["simulate", *args]))
+    assert all(w.lower() in line.lower() for w in words), line
+    assert absent.lower() not in line.lower(), line
+
+
+def test_api_rejects_negative_gains():
+    with pytest.raises(InvalidInputError, match="kp = -1"):
+        default_scenario(kp=-1.0)
+    with pytest.raises(InvalidInputError, match="kv = -2"):
+        default_scenario(kv=-2.0)
+    with pytest.raises(InvalidInputError, match="pid kv = -1"):
+        default_scenario(pid_gains=(1.0, -1.0, 1.0))
+
+
+def test_delay_below_float_resolution_runs():
+    r = simulate(default_scenario(duration=0.02), ["distributed"], Timing(ts=1e-3, td=1e-320)).run("distributed")
+    assert r.diverged is None and r.samples == 20
+
+
+@pytest.mark.parametrize("accounting, words", [
+    ("paper", ["199 units", "under either accounting", "inlined trees", "central: 2276 units"]),
+    ("honest", ["199 units", "under either accounting", "honest central"]),
+])
+def test_recursive_states_its_cost_basis(accounting, words):
+    r = simulate(default_scenario(duration=0.02), ["recursive"], Timing(accounting, ts=1e-3))
+    (line,) = [n for n in r.notes if n.startswith("recursive: T_d from")]
+    assert all(w in line for w in words), line
+    fixed = simulate(default_scenario(duration=0.02), ["recursive"], Timing(accounting, ts=1e-3, td=1e-4))
+    assert any(n.startswith("recursive: T_d from --td") for n in fixed.notes)
+
+
+def test_progress_bars_are_labelled_by_controller(monkeypatch):
+    import importlib
+
+    labels = []
+
+    def track(iterable, total, description):
+        labels.append(description)
+        return iterable
+
+    monkeypatch.setattr(importlib.import_module("opcount.cli.simulate"), "track", track)
+    res = run_cli("--duration", "0.02", "--ts", "1e-3", "-c", "distributed", "-c", "pid", "--format", "csv")
+    assert res.exit_code == 0, res.output
+    res = run_cli("--duration", "0.02", "-c", "distributed", "-c", "central", "--sweep-time-per-unit", "1e-5,2e-5",
+                  "--format", "csv")
+    assert res.exit_code == 0, res.output
+    names = ("distributed", "central", "pid")
+    assert len(labels) == 6 and all(sum(n in d for n in names) == 1 for d in labels), labels
+    assert [n for d in labels for n in names if n in d] == ["distributed", "pid", "distributed", "central",
+                                                            "distributed", "central"]
+    assert "1e-05 s per unit" in labels[2] and "2e-05 s per unit" in labels[5]

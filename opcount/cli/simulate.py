@@ -42,10 +42,20 @@ def _number(ctx, param, value):
 def _list(ctx, param, value):
     if value is None:
         return None
+    # the option as typed (param.name of --sweep-time-per-unit is `sweep`); click's message names it, so no prefix
+    opt = param.opts[0]
     try:
-        return parse_float_list(value, f"--{param.name.replace('_', '-')}")
+        return parse_float_list(value, opt)
     except InvalidInputError as exc:
-        raise click.BadParameter(str(exc), param=param) from None
+        raise click.BadParameter(str(exc).removeprefix(f"{opt}: "), param=param) from None
+
+
+def _positive_list(ctx, param, value):
+    values = _list(ctx, param, value)
+    bad = [x for x in values or () if not x > 0]
+    if bad:
+        raise click.BadParameter(f"values must be positive, got {bad[0]:g}", param=param)
+    return values
 
 
 _writable = checked(check_writable)
@@ -95,7 +105,7 @@ def _vec(name, help_text):
 @click.option("--plot", "plot_path", type=str, callback=_plot_path, default=None,
               help="Write a figure (.png/.svg/.pdf): tracking per joint and controller, or with "
                    "--sweep-time-per-unit, RMS error against T_d.")
-@click.option("--sweep-time-per-unit", "sweep", type=str, callback=_list, default=None,
+@click.option("--sweep-time-per-unit", "sweep", type=str, callback=_positive_list, default=None,
               help="Comma-separated times per unit: one run each, RMS error against the delay.")
 @output_options
 def command(dof, masses, lengths, gravity, params, controllers, duration, accounting, time_per_unit, ts, td,
@@ -141,8 +151,6 @@ def command(dof, masses, lengths, gravity, params, controllers, duration, accoun
             save_figure(sweep_figure(result), plot_path)
         emit(result.to_pandas(), result.to_dict(), fmt, output, result.summary(), result.notes, title)
         return
-    for name in names:  # fail on a bad timing before any run
-        timing.resolve(name, n)
     result = sim.simulate(scenario, names, timing, plant_step, backend, divergence_limit, progress=track)
     if csv_path is not None:
         from ..export import write_atomic
