@@ -3,6 +3,8 @@
 import json
 import os
 import stat
+import subprocess
+import sys
 
 import pandas as pd
 import pytest
@@ -184,3 +186,13 @@ def test_terms_notes_for_one_link_and_for_shared_forms(run):
     assert res.exit_code == 0 and "nothing to eliminate" in " ".join(json.loads(res.stdout)["notes"])
     res = run("analyze", "--dof", "3", "--form", "cse", "--terms", "--format", "json")
     assert "inlined 'tree' torques" in " ".join(json.loads(res.stdout)["notes"])
+
+
+def test_a_reader_that_stops_early_is_not_an_error():
+    # `opcount derive --dof 6 | head -c 100`: the closed pipe ends the command quietly, status 0.
+    proc = subprocess.Popen([sys.executable, "-m", "opcount", "derive", "--dof", "6"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    proc.stdout.read(100)
+    proc.stdout.close()
+    err = proc.stderr.read()
+    assert proc.wait() == 0 and err == b""

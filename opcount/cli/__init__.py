@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import sys
 
 import click
@@ -9,6 +10,10 @@ import click
 from ..errors import OpcountError
 
 __all__ = ["cli", "main"]
+
+
+class _ReaderGone(Exception):
+    """stdout's reader has gone (EPIPE); not an OSError, so that click does not exit 1 on it."""
 
 
 class _OneLineErrors(click.Group):
@@ -26,11 +31,18 @@ class _OneLineErrors(click.Group):
         except OpcountError as exc:
             click.echo(f"opcount: error: {exc}", err=True)
             sys.exit(2)
-        except BrokenPipeError:  # `opcount ... | head`
+        except _ReaderGone:  # `opcount ... | head`: a reader that stopped early is not an error
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # no second EPIPE at exit
             sys.exit(0)
         if not standalone_mode:
             return rv
         sys.exit(rv if isinstance(rv, int) else 0)
+
+    def invoke(self, ctx):
+        try:
+            return super().invoke(ctx)
+        except BrokenPipeError:
+            raise _ReaderGone() from None
 
 
 @click.group(cls=_OneLineErrors, context_settings={"help_option_names": ["-h", "--help"]})
