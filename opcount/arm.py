@@ -170,3 +170,15 @@ def load_params(path: str | Path) -> PlanarArm:
 def _is_number(x) -> bool:
     # TOML's true/false and "10" would pass float(); a parameter file should say what it means.
     return isinstance(x, (int, float)) and not isinstance(x, bool)
+
+
+def check_vector(name: str, x, dof: int) -> list[float]:
+    """`x` as a list of `dof` floats: one number per joint, a flat sequence (NaN passes and
+    propagates, as in numpy: a simulation reports it as divergence)."""
+    try:
+        arr = np.asarray(x, dtype=float)
+    except (TypeError, ValueError):
+        raise InvalidInputError(f"{name} must be {dof} numbers, got {x!r}") from None
+    if arr.ndim > 1 or arr.size != dof:
+        raise InvalidInputError(f"{name} must have {dof} entries, got shape {arr.shape}")
+    return arr.reshape(-1).tolist()

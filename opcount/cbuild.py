@@ -42,7 +42,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import OpcountError
+from .arm import check_vector
+from .errors import InvalidInputError, OpcountError
 
 __all__ = [
     "CompilerNotFound",
@@ -164,10 +165,7 @@ class CompiledArm:
         return f"CompiledArm(dof={self.dof}, path={str(self.path)!r})"
 
     def _vec(self, name: str, x) -> list[float]:
-        arr = np.asarray(x, dtype=float).reshape(-1)
-        if arr.shape != (self.dof,):
-            raise ValueError(f"{name} must have {self.dof} entries, got {arr.size}")
-        return arr.tolist()
+        return check_vector(name, x, self.dof)
 
     def _params(self, arm):
         return self.ffi.new("opc_arm_params *", {
@@ -200,7 +198,7 @@ class CompiledArm:
     def joint_control(self, i: int, arm, gains: Gains, inputs: ControlInputs) -> float:
         """tau_i of Eq. 4 by the compiled ``opc_joint_<i>_control`` (i = 1..N)."""
         if not 1 <= i <= self.dof:
-            raise ValueError(f"joint must be 1..{self.dof}, got {i}")
+            raise InvalidInputError(f"joint must be 1..{self.dof}, got {i}")
         return float(self._joints[i - 1](self._params(arm), self._gains(gains), self._inputs(inputs)))
 
     def joint_controls(self, arm, gains: Gains, inputs: ControlInputs) -> np.ndarray:

@@ -257,7 +257,7 @@ def c_law(arm: PlanarArm, form: str, kp: Sequence[float], kv: Sequence[float]) -
 def make_law(arm: PlanarArm, form: str, kp, kv, backend: str = "auto") -> tuple[ControlLaw, str | None]:
     """`c_law` if it works (unless ``backend="python"``), else `python_law` and the reason."""
     if backend not in ("auto", "c", "python"):
-        raise ValueError(f"unknown backend {backend!r}")
+        raise InvalidInputError(f"unknown backend {backend!r}; choose from auto, c, python")
     if backend != "python":
         try:
             return c_law(arm, form, kp, kv), None

@@ -14,6 +14,7 @@ from functools import lru_cache
 import numpy as np
 from sympy.printing.pycode import PythonCodePrinter
 
+from .arm import check_vector
 from .forms import form_program
 from .newton_euler import ArmSymbols
 from .program import Program
@@ -57,10 +58,7 @@ def compile_program(program: Program) -> Callable:
 
 
 def _vec(name: str, x, dof: int) -> list[float]:
-    arr = np.asarray(x, dtype=float).reshape(-1)
-    if arr.shape != (dof,):
-        raise ValueError(f"{name} must have {dof} entries, got {arr.size}")
-    return arr.tolist()
+    return check_vector(name, x, dof)
 
 
 def inverse_dynamics(arm, q, qd, qdd, form: str = "tree", gravity: float | None = None) -> np.ndarray:

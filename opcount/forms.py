@@ -19,6 +19,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from .counting import OpCount, dag_count, tree_counts
+from .errors import InvalidInputError
 from .newton_euler import derive_program, paper_terms
 from .program import Program
 
@@ -50,7 +51,7 @@ class ControllerCount:
 
 def check_form(form: str) -> str:
     if form not in FORMS:
-        raise ValueError(f"unknown form {form!r}; choose from {', '.join(FORMS)}")
+        raise InvalidInputError(f"unknown form {form!r}; choose from {', '.join(FORMS)}")
     return form
 
 

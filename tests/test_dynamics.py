@@ -74,3 +74,18 @@ def test_control_law_is_rnea_of_commanded_acceleration(case, data):
     expected = rnea(arm.masses, arm.lengths, arm.gravity, q, qd, u)
     got = control_torques(arm, q, qd, q_des, qd_des, qdd_des, kp, kv, form="tree")
     assert close(got, expected)
+
+
+def test_api_bad_arguments_raise_opcount_errors():
+    from opcount.errors import InvalidInputError
+
+    arm = PlanarArm([1.0, 1.0], [1.0, 1.0], 9.81)
+    zero = [0.0, 0.0]
+    for call in (lambda: arm.inverse_dynamics([0.0], zero, zero),
+                 lambda: arm.inverse_dynamics([[0.0, 0.0]], zero, zero),
+                 lambda: arm.inverse_dynamics("ab", zero, zero),
+                 lambda: arm.inverse_dynamics(zero, zero, zero, form="nope")):
+        with pytest.raises(InvalidInputError):
+            call()
+    # a NaN state is not an input error: it propagates (a simulation reports it as divergence)
+    assert np.isnan(arm.inverse_dynamics([np.nan, 0.0], zero, zero)).any()
