@@ -9,7 +9,7 @@ import pandas as pd
 
 from .arm import check_dof
 from .counting import weighted_cost
-from .errors import InvalidInputError
+from .errors import InvalidInputError, shown
 from .forms import FORM_NOTES, ControllerCount, check_form, controller_counts
 
 __all__ = ["AnalysisResult", "analyze", "check_cost_weight"]
@@ -26,8 +26,8 @@ def check_cost_weight(name: str, value: Real) -> Real:
         if isinstance(value, str) and "_" in value:  # float() takes "1_000"; a typo more often than not
             raise ValueError
         x = float(value)
-    except (TypeError, ValueError):
-        raise InvalidInputError(f"{name} must be a number, got {value!r}") from None
+    except (TypeError, ValueError, OverflowError):
+        raise InvalidInputError(f"{name} must be a number, got {shown(value)}") from None
     if not x >= 0 or x == float("inf"):
         raise InvalidInputError(f"{name} must be a finite non-negative number, got {value!r}")
     if x > MAX_WEIGHT:

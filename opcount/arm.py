@@ -17,14 +17,15 @@ Symbols for counting live in `newton_euler`; this module holds the numbers.
 from __future__ import annotations
 
 import math
+import os
 import tomllib
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from .errors import InvalidInputError
+from .errors import InvalidInputError, shown
 
 __all__ = [
     "MAX_DOF",
@@ -44,6 +45,9 @@ PAPER_MASSES = (10.0, 10.0, 10.0)
 PAPER_LENGTHS = (5.0, 6.0, 5.0)
 STANDARD_GRAVITY = 9.81
 
+#: A parameter file larger than this is refused unread.
+MAX_PARAMS_BYTES = 1 << 20
+
 
 def check_dof(dof: object) -> int:
     """Return `dof` as an int in 1..MAX_DOF or raise `InvalidInputError`."""
@@ -55,12 +59,15 @@ def check_dof(dof: object) -> int:
 
 
 def _positive_finite(name: str, values: Sequence[float]) -> tuple[float, ...]:
+    if isinstance(values, (str, bytes)) or not isinstance(values, Iterable):
+        raise InvalidInputError(f"{ {'mass': 'masses'}.get(name, name + 's')} must be a sequence of numbers, "
+                                f"got {shown(values)}")
     out = []
     for k, v in enumerate(values, start=1):
         try:
             x = float(v)
-        except (TypeError, ValueError):
-            raise InvalidInputError(f"{name} of link {k} is not a number: {v!r}") from None
+        except (TypeError, ValueError, OverflowError):
+            raise InvalidInputError(f"{name} of link {k} is not a number: {shown(v)}") from None
         if not math.isfinite(x) or x <= 0:
             raise InvalidInputError(f"{name} of link {k} must be positive and finite, got {v!r}")
         out.append(x)
@@ -95,8 +102,8 @@ class PlanarArm:
         check_dof(len(masses))
         try:
             g = float(self.gravity)
-        except (TypeError, ValueError):
-            raise InvalidInputError(f"gravity is not a number: {self.gravity!r}") from None
+        except (TypeError, ValueError, OverflowError):
+            raise InvalidInputError(f"gravity is not a number: {shown(self.gravity)}") from None
         if not math.isfinite(g):
             raise InvalidInputError(f"gravity must be finite, got {self.gravity!r}")
         object.__setattr__(self, "masses", masses)
@@ -138,8 +145,15 @@ def load_params(path: str | Path) -> PlanarArm:
         lengths = [5, 6, 5]
         gravity = 9.81
     """
+    if not isinstance(path, (str, os.PathLike)) or not str(path).strip():
+        raise InvalidInputError(f"parameter file: no file name given ({path!r})")
     path = Path(path)
     try:
+        # A parameter file is small and regular: a FIFO would block, /dev/zero never end.
+        if path.exists() and not path.is_dir() and not path.is_file():
+            raise InvalidInputError(f"parameter file {path} is not a regular file")
+        if path.is_file() and path.stat().st_size > MAX_PARAMS_BYTES:
+            raise InvalidInputError(f"parameter file {path} is larger than {MAX_PARAMS_BYTES} bytes")
         with path.open("rb") as fh:
             data = tomllib.load(fh)
     except FileNotFoundError:
@@ -173,12 +187,15 @@ def _is_number(x) -> bool:
 
 
 def check_vector(name: str, x, dof: int) -> list[float]:
-    """`x` as a list of `dof` floats: one number per joint, a flat sequence (NaN passes and
-    propagates, as in numpy: a simulation reports it as divergence)."""
+    """`x` as a list of `dof` floats: one number per joint, a flat sequence. NaN passes and
+    propagates, as in numpy (a simulation reports it as divergence); an infinity is refused
+    (sin and cos of it are undefined)."""
     try:
         arr = np.asarray(x, dtype=float)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         raise InvalidInputError(f"{name} must be {dof} numbers, got {x!r}") from None
     if arr.ndim > 1 or arr.size != dof:
         raise InvalidInputError(f"{name} must have {dof} entries, got shape {arr.shape}")
+    if np.isinf(arr).any():
+        raise InvalidInputError(f"{name} has an infinite entry")
     return arr.reshape(-1).tolist()

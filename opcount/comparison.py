@@ -8,6 +8,7 @@ from numbers import Real
 import pandas as pd
 
 from .analysis import AnalysisResult, analyze
+from .errors import InvalidInputError
 from .forms import FORMS
 
 __all__ = ["Comparison", "compare_forms", "SUMMARY_ROWS"]
@@ -63,5 +64,8 @@ class Comparison:
 def compare_forms(dof: int, forms=FORMS, add_cost: Real = 1, mul_cost: Real = 4,
                   control_law: bool = False) -> Comparison:
     """`analyze` every form in `forms` for the same arm and cost weights."""
+    forms = (forms,) if isinstance(forms, str) else tuple(forms)
+    if not forms:
+        raise InvalidInputError("no forms to compare")
     results = tuple(analyze(dof, f, add_cost, mul_cost, control_law) for f in forms)
     return Comparison(results[0].dof, results[0].add_cost, results[0].mul_cost, results)

@@ -3,7 +3,7 @@
 The CLI turns these into one line on stderr and exit status 2.
 """
 
-__all__ = ["OpcountError", "InvalidInputError"]
+__all__ = ["OpcountError", "InvalidInputError", "shown"]
 
 
 class OpcountError(Exception):
@@ -12,3 +12,10 @@ class OpcountError(Exception):
 
 class InvalidInputError(OpcountError, ValueError):
     """A value given by the user (DOF, parameter, file) is not acceptable."""
+
+
+def shown(value, limit: int = 40) -> str:
+    """`repr(value)` cut to `limit` characters: an error line stays one readable line."""
+    text = value if isinstance(value, str) else repr(value)
+    text = repr(text) if isinstance(value, str) else text
+    return text if len(text) <= limit else f"{text[:limit - 12]}...({len(text)} chars)"

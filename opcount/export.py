@@ -18,7 +18,8 @@ import pandas as pd
 
 from .errors import InvalidInputError
 
-__all__ = ["FORMATS", "format_cell", "to_markdown", "to_csv", "to_json", "write_atomic", "check_writable"]
+__all__ = ["FORMATS", "format_cell", "to_markdown", "to_csv", "to_json", "write_atomic", "check_writable",
+           "check_distinct_outputs"]
 
 FORMATS = ("table", "markdown", "csv", "json")
 
@@ -85,6 +86,8 @@ def check_writable(path: str | Path) -> Path:
     given = Path(text)
     try:
         path = Path(os.path.realpath(given)) if given.is_symlink() else given
+        if path.is_symlink():  # realpath stops at a loop of links
+            raise InvalidInputError(f"cannot write {given}: a loop of symbolic links")
         parent = path.parent if str(path.parent) else Path(".")
         if path.is_dir():
             raise InvalidInputError(f"cannot write {given}: it is a directory")
@@ -133,3 +136,17 @@ def write_atomic(path: str | Path, data: str | bytes) -> Path:
 def _temp_prefix(path: Path) -> str:
     # Short enough that a legal 255-character name still leaves room for the random part.
     return f".{path.name[:40]}."
+
+
+def check_distinct_outputs(**paths) -> None:
+    """Refuse two options naming the same file (the second write would replace the first);
+    `paths` maps option names to paths or None."""
+    seen: dict[str, str] = {}
+    for option, path in paths.items():
+        if path is None:
+            continue
+        key = os.path.realpath(path)
+        name = "--" + option.replace("_", "-")
+        if key in seen:
+            raise InvalidInputError(f"{seen[key]} and {name} name the same file {path}")
+        seen[key] = name

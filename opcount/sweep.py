@@ -17,7 +17,7 @@ import pandas as pd
 
 from .analysis import AnalysisResult, analyze, check_cost_weights
 from .arm import MAX_DOF, check_dof
-from .errors import InvalidInputError
+from .errors import InvalidInputError, shown
 from .forms import FORM_NOTES, FORMS
 
 __all__ = ["format_dofs", "SweepResult", "sweep", "parse_dof_range", "check_forms", "SWEEP_COLUMNS", "QUANTITIES"]
@@ -32,8 +32,9 @@ SWEEP_COLUMNS = (
 QUANTITIES = {"n_arith": "N_Arith", "cost": "C_Tc"}
 _QUANTITY_COLUMN = {"n_arith": "n_arith", "cost": "centralized_cost"}
 
-_RANGE = re.compile(r"^\s*([+-]?\d+)\s*\.\.\s*([+-]?\d+)\s*$")
-_SINGLE = re.compile(r"^\s*([+-]?\d+)\s*$")
+# ASCII digits, at most 6 of them: \d takes other scripts' digits, and int() refuses > 4300 digits.
+_RANGE = re.compile(r"^\s*([+-]?[0-9]{1,6})\s*\.\.\s*([+-]?[0-9]{1,6})\s*$")
+_SINGLE = re.compile(r"^\s*([+-]?[0-9]{1,6})\s*$")
 
 
 def _check_n(n: int, text: str) -> int:
@@ -91,7 +92,7 @@ def parse_dof_range(text: str) -> tuple[int, ...]:
             values.add(_check_n(int(m.group(1)), item.strip()))
         else:
             raise InvalidInputError(
-                f"DOF range item {item.strip()!r} is not a whole number or a range lo..hi (e.g. 2..6, 2,4,8)"
+                f"DOF range item {shown(item.strip())} is not a whole number or a range lo..hi (e.g. 2..6, 2,4,8)"
             )
     return tuple(sorted(values))
 

@@ -25,7 +25,7 @@ from numbers import Real
 
 import pandas as pd
 
-from .analysis import check_cost_weight
+from .analysis import check_cost_weight, check_cost_weights
 from .communication import Plan, Task, check_topology, communication_plan
 from .errors import InvalidInputError
 from .forms import FORMS, PAPER_FORMS, controller_counts
@@ -70,8 +70,11 @@ class TimingModel:
     mul_cost: Real = 4
 
     def __post_init__(self) -> None:
-        for name in ("time_per_unit", "hop_latency", "per_scalar", "add_cost", "mul_cost"):
+        for name in ("time_per_unit", "hop_latency", "per_scalar"):
             object.__setattr__(self, name, check_cost_weight(name.replace("_", " "), getattr(self, name)))
+        add_cost, mul_cost = check_cost_weights(self.add_cost, self.mul_cost)
+        object.__setattr__(self, "add_cost", add_cost)
+        object.__setattr__(self, "mul_cost", mul_cost)
 
     def duration(self, task: Task) -> Real:
         if task.kind == "compute":

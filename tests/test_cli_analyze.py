@@ -196,3 +196,59 @@ def test_a_reader_that_stops_early_is_not_an_error():
     proc.stdout.close()
     err = proc.stderr.read()
     assert proc.wait() == 0 and err == b""
+
+
+def test_parameter_file_must_be_a_small_regular_file(run):
+    os.mkfifo("fifo.toml")  # reading it would block forever
+    for path, message in (("fifo.toml", "not a regular file"), ("/dev/zero", "not a regular file"),
+                          ("", "no file name given")):
+        res = run("analyze", "--params", path)
+        assert res.exit_code == 2 and message in res.stderr, res.stderr
+    with open("big.toml", "w") as fh:
+        fh.write("# " + "x" * (1 << 20) + "\nmasses = [1]\nlengths = [1]\n")
+    assert "larger than" in run("analyze", "--params", "big.toml").stderr
+    with open("huge.toml", "w") as fh:
+        fh.write(f"masses = [{'9' * 400}, 1]\nlengths = [1, 1]\n")
+    res = run("analyze", "--params", "huge.toml")
+    assert res.exit_code == 2 and len(res.stderr) < 300
+
+
+@pytest.mark.parametrize("command", ["analyze", "sweep"])
+def test_absurd_dof_strings(run, command):
+    for text in ("9" * 5000, "\u0663"):  # int() refuses > 4300 digits; an Arabic-Indic three
+        res = run(command, "--dof", text)
+        assert res.exit_code == 2 and len(res.stderr.strip().splitlines()) == 1 and len(res.stderr) < 300
+
+
+def test_two_outputs_on_one_file_are_refused(run):
+    for args in (("sweep", "--dof", "2..3", "--plot", "a.png", "--eta-plot", "a.png"),
+                 ("compare", "--dof", "3", "--hop-latency", "1", "--plot", "p.png", "-o", "p.png"),
+                 ("fit", "--dof", "2..6", "--plot", "f.png", "-o", "./f.png")):
+        res = run(*args)
+        assert res.exit_code == 2 and "name the same file" in res.stderr
+    assert os.listdir(".") == []
+
+
+def test_options_that_need_fit_and_gravity_with_params(run):
+    assert "--degree needs --fit" in run("sweep", "--dof", "2..3", "--degree", "2").stderr
+    with open("arm.toml", "w") as fh:
+        fh.write("masses = [1, 1]\nlengths = [1, 1]\n")
+    assert "--gravity takes one number" in run("analyze", "--params", "arm.toml", "--gravity", "1,2").stderr
+    res = run("compare", "--dof", "3", "--add-cost", "0", "--mul-cost", "0", "--hop-latency", "1")
+    assert res.exit_code == 2 and "both 0" in res.stderr
+
+
+def test_output_link_loop_is_refused(run):
+    os.symlink("loop2", "loop1")
+    os.symlink("loop1", "loop2")
+    res = run("analyze", "--dof", "2", "-o", "loop1")
+    assert res.exit_code == 2 and "loop" in res.stderr and os.path.islink("loop1")
+
+
+@pytest.mark.skipif(not os.path.exists("/dev/full"), reason="needs /dev/full")
+def test_stdout_on_a_full_device_is_one_line():
+    with open("/dev/full", "w") as full:
+        proc = subprocess.run([sys.executable, "-m", "opcount", "analyze", "--dof", "3"], stdout=full,
+                              stderr=subprocess.PIPE, text=True)
+    assert proc.returncode == 2 and proc.stderr.strip().splitlines() == [
+        "opcount: error: cannot write to standard output: No space left on device"]

@@ -89,3 +89,14 @@ def test_api_bad_arguments_raise_opcount_errors():
             call()
     # a NaN state is not an input error: it propagates (a simulation reports it as divergence)
     assert np.isnan(arm.inverse_dynamics([np.nan, 0.0], zero, zero)).any()
+
+
+def test_api_arm_and_weights_reject_non_numbers():
+    from opcount import analyze
+    from opcount.errors import InvalidInputError
+
+    for call in (lambda: PlanarArm(5, 5), lambda: PlanarArm(None, None), lambda: PlanarArm([10**400], [1.0]),
+                 lambda: PlanarArm([1.0], [1.0], 10**400), lambda: analyze(3, add_cost=10**400),
+                 lambda: PlanarArm([1.0], [1.0]).inverse_dynamics([np.inf], [0.0], [0.0])):
+        with pytest.raises(InvalidInputError):
+            call()

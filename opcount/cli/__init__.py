@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import errno
 import os
 import sys
 
@@ -16,12 +17,19 @@ class _ReaderGone(Exception):
     """stdout's reader has gone (EPIPE); not an OSError, so that click does not exit 1 on it."""
 
 
+class _StdoutFailed(OpcountError):
+    """stdout itself cannot be written (closed, a full disk): one line, like any other error."""
+
+
 class _OneLineErrors(click.Group):
     """Every usage or input error becomes one line on stderr and exit status 2."""
 
     def main(self, args=None, prog_name=None, complete_var=None, standalone_mode=True, **extra):
+        if sys.stdout is None:  # started with stdout closed (`opcount ... >&-`)
+            sys.stdout = open(os.devnull, "w")
         try:
             rv = super().main(args, prog_name, complete_var, standalone_mode=False, **extra)
+            _flush_stdout()
         except click.exceptions.Abort:
             click.echo("opcount: aborted", err=True)
             sys.exit(1)
@@ -43,6 +51,27 @@ class _OneLineErrors(click.Group):
             return super().invoke(ctx)
         except BrokenPipeError:
             raise _ReaderGone() from None
+        except OSError as exc:
+            # Files opcount writes report their own errors (with a file name); a nameless
+            # ENOSPC/EIO/EBADF is the terminal stream: stdout on a full disk or a dead device.
+            if exc.filename is None and exc.errno in _STREAM_ERRNOS:
+                os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+                raise _StdoutFailed(f"cannot write to standard output: {exc.strerror or exc}") from None
+            raise
+
+
+_STREAM_ERRNOS = {errno.ENOSPC, errno.EIO, errno.EBADF, getattr(errno, "EDQUOT", errno.ENOSPC)}
+
+
+def _flush_stdout() -> None:
+    """Flush now, so that a write error is reported here, not as noise at interpreter exit."""
+    try:
+        sys.stdout.flush()
+    except BrokenPipeError:
+        raise _ReaderGone() from None
+    except OSError as exc:
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        raise _StdoutFailed(f"cannot write to standard output: {exc.strerror or exc}") from None
 
 
 @click.group(cls=_OneLineErrors, context_settings={"help_option_names": ["-h", "--help"]})

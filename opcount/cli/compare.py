@@ -7,6 +7,7 @@ import click
 from ..analysis import check_cost_weight
 from ..comparison import compare_forms
 from ..errors import InvalidInputError
+from ..export import check_distinct_outputs
 from ..figures import check_plot_path
 from ..forms import FORMS
 from .options import checked, cost_options, dof_option, output_options
@@ -41,6 +42,7 @@ def command(dof, forms, add_cost, mul_cost, control_law, time_per_unit, hop_late
     (state sampled to last torque applied) and pipelined period of every form and of the
     load-balanced schedules, with the best named.
     """
+    check_distinct_outputs(plot=plot, output=output)
     if any(v is not None for v in (time_per_unit, hop_latency, per_scalar, topology, plot)):
         _timing(dof, forms or FORMS, add_cost, mul_cost, control_law, time_per_unit, hop_latency, per_scalar,
                 topology or "chain", plot, fmt, output)

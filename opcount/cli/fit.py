@@ -5,6 +5,7 @@ from __future__ import annotations
 import click
 import pandas as pd
 
+from ..export import check_distinct_outputs
 from ..sweep import check_forms, format_dofs
 from .options import cost_options, output_options
 from .render import emit
@@ -44,6 +45,7 @@ def command(dofs, holdout, degree, quantity, forms, add_cost, mul_cost, control_
     """
     if log and plot is None:
         raise click.UsageError("--log only changes --plot; give --plot FILE")
+    check_distinct_outputs(plot=plot, output=output)
     forms = check_forms(forms)
     check_holdout(dofs, holdout, degree)
     result = run_sweep(sorted(set(dofs) | set(holdout)), forms, add_cost, mul_cost, control_law)

@@ -9,7 +9,7 @@ import click
 
 from ..analysis import check_cost_weight
 from ..arm import MAX_DOF, PlanarArm, default_arm, load_params
-from ..errors import InvalidInputError
+from ..errors import InvalidInputError, shown
 from ..export import FORMATS, check_writable
 from ..forms import FORMS
 
@@ -38,10 +38,12 @@ def _dof(ctx, param, value):
     if absent(param, value):
         return None
     if not re.fullmatch(r"\s*\+?[0-9]+\s*", value):  # int() would also take "1_0" and non-ASCII digits
-        raise click.BadParameter(f"{value!r} is not a whole number", param=param)
-    n = int(value)
-    if not 1 <= n <= MAX_DOF:
-        raise click.BadParameter(f"must be between 1 and {MAX_DOF}, got {n}", param=param)
+        raise click.BadParameter(f"{shown(value)} is not a whole number", param=param)
+    digits = value.strip().lstrip("+").lstrip("0")
+    if len(digits) > 6 or not 1 <= int(digits or "0") <= MAX_DOF:  # int() refuses > 4300 digits
+        got = value.strip() if len(value.strip()) <= 12 else f"a {len(digits)}-digit number"
+        raise click.BadParameter(f"must be between 1 and {MAX_DOF}, got {got}", param=param)
+    n = int(digits)
     return n
 
 
@@ -106,9 +108,11 @@ def parse_float_list(text: str, what: str) -> list[float]:
     values = []
     for part in text.split(","):
         try:
+            if "_" in part:  # float() takes "1_0"; the cost options refuse it too
+                raise ValueError
             x = float(part)
         except ValueError:
-            raise InvalidInputError(f"{what}: {part.strip()!r} is not a number") from None
+            raise InvalidInputError(f"{what}: {shown(part.strip())} is not a number") from None
         if not math.isfinite(x):
             raise InvalidInputError(f"{what}: {part.strip()!r} is not finite")
         values.append(x)
@@ -131,7 +135,10 @@ def arm_from_options(dof, masses, lengths, gravity, params) -> PlanarArm:
             raise click.UsageError("give --params or --masses/--lengths, not both")
         arm = load_params(params)
         if gravity is not None:
-            arm = PlanarArm(arm.masses, arm.lengths, parse_float_list(gravity, "--gravity")[0])
+            g = parse_float_list(gravity, "--gravity")
+            if len(g) != 1:
+                raise InvalidInputError("--gravity takes one number")
+            arm = PlanarArm(arm.masses, arm.lengths, g[0])
     else:
         m = parse_float_list(masses, "--masses") if masses is not None else None
         ln = parse_float_list(lengths, "--lengths") if lengths is not None else None

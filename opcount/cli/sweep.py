@@ -8,6 +8,7 @@ import click
 import pandas as pd
 
 from ..errors import InvalidInputError
+from ..export import check_distinct_outputs
 from ..figures import check_plot_path
 from ..forms import FORMS
 from ..sweep import QUANTITIES, SweepResult, check_forms, parse_dof_range, sweep
@@ -144,6 +145,11 @@ def command(dofs, forms, add_cost, mul_cost, control_law, do_fit, holdout, degre
     """
     if log and plot is None:
         raise click.UsageError("--log only changes --plot; give --plot FILE")
+    check_distinct_outputs(plot=plot, eta_plot=eta_plot, output=output)
+    ctx = click.get_current_context()
+    for name in ("degree", "quantity"):
+        if not do_fit and ctx.get_parameter_source(name) == click.core.ParameterSource.COMMANDLINE:
+            raise click.UsageError(f"--{name} needs --fit (or use `opcount fit`)")
     if not do_fit and holdout is not None:
         raise click.UsageError("--holdout needs --fit (or use `opcount fit`)")
     forms = check_forms(forms)
