@@ -177,7 +177,9 @@ def _busy_key(dof, specs, model, topology, control_law) -> tuple:
     for t in plan.tasks:
         busy[t.resource] = busy.get(t.resource, 0) + model.duration(t)
     values = list(busy.values())
-    return (max(values), sum(float(v) ** 2 for v in values))
+    peak = max(values)
+    # Squares relative to the peak: absolute ones underflow when times are tiny (1e-200 s per unit).
+    return (peak, sum((float(v) / float(peak)) ** 2 for v in values) if peak else 0.0)
 
 
 # -- sweep heuristic (period) ------------------------------------------------------------------
@@ -205,7 +207,7 @@ def _greedy_cuts(prefix: np.ndarray, rec_cuts: Sequence[int], dof: int, bound: f
     L = len(prefix) - 1
     front, back = 0, L
     fronts, backs = [], []
-    eps = 1e-9
+    eps = 1e-9 * max(1.0, float(prefix[-1]))
     for k in range(1, dof):
         f_rec = prefix[rec_cuts[k]] - prefix[rec_cuts[k - 1]]
         b_rec = prefix[rec_cuts[2 * dof - k]] - prefix[rec_cuts[2 * dof - 1 - k]]
@@ -218,7 +220,7 @@ def _greedy_cuts(prefix: np.ndarray, rec_cuts: Sequence[int], dof: int, bound: f
             b_start = int(np.searchsorted(prefix, prefix[back] - room - eps, side="left"))
             b_start = min(max(b_start, f_end), back)
             total = taken_f + prefix[back] - prefix[b_start]
-            cand = (-round(total, 9), abs(taken_f - share * total), f_end, b_start)
+            cand = (-round(total / (prefix[-1] or 1.0), 12), abs(taken_f - share * total), f_end, b_start)
             best = cand if best is None or cand < best else best
         _, _, f_end, b_start = best
         fronts.append(f_end)
@@ -235,7 +237,7 @@ def sweep_candidates(dof: int, model: TimingModel, topology: str = "chain", cont
     scheme = recursive_scheme(dof, control_law)
     order = scheme.sweep_order
     seq = _sweep_nodes(dof)
-    costs = [float(q_cost(q, model) * model.time_per_unit) for q in order]
+    costs = [float(q_cost(q, model)) for q in order]  # cost units: the cut search is scale-free
     prefix = np.concatenate([[0.0], np.cumsum(costs)])
     # Recursive cuts: one block per step, K_N's two steps merged.
     sizes = [len(s.quantities) for s in scheme.steps]
@@ -462,7 +464,10 @@ def period_bound(dof: int, model: TimingModel, topology: str = "chain", control_
                 coefs[int(val)] = coefs.get(int(val), 0.0) - coef
         rows.append((coefs, rhs, np.inf))
 
-    hop, per = float(model.hop_latency), float(model.per_scalar)
+    # Times in units of the largest model time: the solver's tolerances are absolute, so the
+    # same arm timed in seconds or in microseconds must give it the same numbers.
+    scale = float(max(model.time_per_unit, model.hop_latency, model.per_scalar)) or 1.0
+    hop, per = float(model.hop_latency) / scale, float(model.per_scalar) / scale
     if topology == "chain":
         for e, (a, b) in enumerate(links):
             side = [k for k in range(N) if (k <= a if b > a else k >= a)]
@@ -498,7 +503,7 @@ def period_bound(dof: int, model: TimingModel, topology: str = "chain", control_
     for k in range(N):
         coefs = {T: 1.0}
         for q in range(nq):
-            coefs[x(q, k)] = -float(q_cost(Q[q], model) * model.time_per_unit)
+            coefs[x(q, k)] = -float(q_cost(Q[q], model) * model.time_per_unit) / scale
         rows.append((coefs, 0.0, np.inf))
 
     r_idx, c_idx, vals = [], [], []
@@ -528,14 +533,22 @@ def period_bound(dof: int, model: TimingModel, topology: str = "chain", control_
                    for k in ("time_per_unit", "hop_latency", "per_scalar", "add_cost", "mul_cost"))
 
     def tidy(value: float) -> Real:
-        return math.ceil(value - 1e-6) if integral else float(value)
+        value *= scale
+        return math.ceil(value - 1e-6 * scale) if integral else float(value)
 
     if res.status == 0:
         return tidy(res.fun), "optimal", nodes
     bound = getattr(res, "mip_dual_bound", None)
     if bound is None or not np.isfinite(bound):
-        return None, str(res.message), nodes
-    return tidy(bound), f"bound only ({res.message})", nodes
+        return None, _solver_status(res), nodes
+    return tidy(bound), f"bound only ({_solver_status(res)})", nodes
+
+
+def _solver_status(res) -> str:
+    """The solver's stop reason in words (scipy passes HiGHS's node-limit stop on as 'not recognized')."""
+    text = str(res.message)
+    return "node limit reached" if "Solution limit reached" in text or "status code was not recognized" in text \
+        else text
 
 
 def simple_period_bound(dof: int, model: TimingModel, topology: str = "chain", control_law: bool = False) -> Real:

@@ -127,3 +127,13 @@ def test_balanced_schedule_does_not_depend_on_hash_seed_or_clock():
     outs = {subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
                            env={**os.environ, "PYTHONHASHSEED": seed}).stdout for seed in ("0", "1")}
     assert len(outs) == 1
+
+
+@pytest.mark.parametrize("dof, topology, hop", [(3, "chain", 5), (4, "chain", 30), (5, "bus", 30)])
+def test_schedules_do_not_depend_on_the_unit_of_time(dof, topology, hop):
+    # The same arm timed in cost units or in 1e-12 s per unit: the same periods, in proportion.
+    periods = []
+    for unit in (1, 1e-6, 1e-12, 1e-200):
+        b = balance(dof, TimingModel(time_per_unit=unit, hop_latency=hop * unit), topology, objective="period")
+        periods.append(b.timing.period / unit)
+    assert max(periods) - min(periods) <= 1e-9 * max(periods)
