@@ -25,6 +25,8 @@ from types import MappingProxyType
 import sympy as sp
 from sympy.printing.c import C99CodePrinter
 
+from .arm import check_dof
+from .errors import InvalidInputError
 from .newton_euler import ArmSymbols
 
 __all__ = ["ArmCPrinter", "INPUT_STYLES", "c_double"]
@@ -35,9 +37,14 @@ INPUT_STYLES = ("struct", "arrays")
 
 def c_double(value: sp.Expr | float) -> str:
     """A finite number as a C double literal that reads back to the same double."""
-    x = float(value)
+    try:
+        x = float(value)
+    except (TypeError, ValueError):
+        raise InvalidInputError(f"constant {value!r} is not a number") from None
     if x != x or x in (float("inf"), float("-inf")):
-        raise ValueError(f"constant {value} does not fit a C double")
+        # Shortened: a baked 1e616 has 617 digits.
+        raise InvalidInputError(f"constant {sp.Float(value, 3) if isinstance(value, sp.Rational) else value} "
+                                "does not fit a C double")
     text = repr(x)
     return text if any(ch in text for ch in ".en") else text + ".0"
 
@@ -78,9 +85,9 @@ class ArmCPrinter(C99CodePrinter):
 
     def __init__(self, dof: int, inputs: str = "struct", settings: Mapping | None = None) -> None:
         super().__init__(dict(settings or {}))
-        if inputs not in INPUT_STYLES:
-            raise ValueError(f"inputs must be one of {INPUT_STYLES}, got {inputs!r}")
-        self._names = _input_names(dof, inputs)
+        if not isinstance(inputs, str) or inputs not in INPUT_STYLES:
+            raise InvalidInputError(f"inputs must be one of {INPUT_STYLES}, got {inputs!r}")
+        self._names = _input_names(check_dof(dof), inputs)
 
     def _print_Symbol(self, expr: sp.Symbol) -> str:
         return self._names.get(expr, expr.name)
@@ -93,10 +100,10 @@ class ArmCPrinter(C99CodePrinter):
     def _print_Pow(self, expr: sp.Pow) -> str:
         base, exp = expr.args
         if not (exp.is_Integer and exp > 0):
-            raise ValueError(f"cannot print {expr}: only positive integer powers are emitted")
+            raise InvalidInputError(f"cannot print {expr}: only positive integer powers are emitted")
         if not base.is_Symbol:
             # (a + b)*(a + b) would evaluate the base twice and break the count.
-            raise ValueError(f"cannot print {expr}: power of a compound base")
+            raise InvalidInputError(f"cannot print {expr}: power of a compound base")
         return "*".join([self._print(base)] * int(exp))
 
     def doprint(self, expr, assign_to=None):

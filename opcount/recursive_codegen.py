@@ -34,6 +34,7 @@ import numpy as np
 import sympy as sp
 
 from . import __version__
+from .analysis import check_cost_weights
 from .arm import check_dof
 from .codegen import CMAKE_FILE, MARKER, FunctionCount, GeneratedCode, cmake_lists, joint_file
 from .counting import OpCount, dag_count
@@ -137,6 +138,7 @@ def generate_recursive(dof: int, add_cost: float | int = 1, mul_cost: float | in
         ``progress(iterable, total)`` wraps the loop over joints.
     """
     dof = check_dof(dof)
+    add_cost, mul_cost = check_cost_weights(add_cost, mul_cost)
     scheme = recursive_scheme(dof, control_law=True)
     fwd_structs, bwd_structs, mem_structs, joints, counts = [], [], [], [], []
     for i in range(1, dof):

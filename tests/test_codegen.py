@@ -12,6 +12,7 @@ from functools import cache
 
 import numpy as np
 import pytest
+import sympy as sp
 from ccheck import c_operation_counts, driver_source, header_counts
 from click.testing import CliRunner
 from oracles import rnea
@@ -19,8 +20,9 @@ from oracles import rnea
 from opcount import PlanarArm
 from opcount.cbuild import CompiledArm, CompilerNotFound, ControlInputs, Gains, load_folder, load_generated
 from opcount.cli import cli
-from opcount.codegen import bake_program, check_output_folder, fold_scaled, generate, write_generated
+from opcount.codegen import MARKER, _is_ours, bake_program, check_output_folder, fold_scaled, generate, write_generated
 from opcount.counting import OpCount, dag_count
+from opcount.cprinter import ArmCPrinter, c_double
 from opcount.errors import InvalidInputError, OpcountError
 from opcount.forms import controller_counts, form_program
 from opcount.recursive_codegen import generate_recursive
@@ -529,6 +531,87 @@ def test_force_removes_only_stale_files_generate_could_write(tmp_path):
     assert {copy: (out / copy).read_bytes() for copy in copies if (out / copy).exists()} == kept
 
 
+@pytest.mark.parametrize("form,name", [("cse", "Makefile"), ("cse", "README.md"), ("recursive", "chain.c"),
+                                       ("cse", "joint_2.c")])
+def test_force_refuses_a_users_file_with_a_generated_name(tmp_path, form, name):
+    # --force overwrites only what opcount wrote: a hand-written Makefile (no marker) is refused by
+    # name before anything is written, and the folder stays exactly as it was.
+    out, runner = tmp_path / "arm", CliRunner()
+    assert runner.invoke(cli, ["generate", "--dof", "2", "--form", form, "--out", str(out)]).exit_code == 0
+    (out / name).write_text("# my own\n")
+    before = _snapshot(out)
+    result = runner.invoke(cli, ["generate", "--dof", "3", "--form", form, "--out", str(out), "--force"])
+    _refused(result, f"{out / name} was not written by opcount", "move it")
+    assert _snapshot(out) == before
+    with pytest.raises(InvalidInputError, match="not written by opcount"):
+        write_generated(generate_recursive(2) if form == "recursive" else code(2), out, force=True)
+    assert _snapshot(out) == before
+
+
+def test_marker_is_found_in_a_long_header(tmp_path):
+    # In central.c of a 100R arm the marker ends past character 200: it must still count as opcount's.
+    head = code(10).files["central.c"].replace("planar 10R", "planar 100R").replace("--dof 10", "--dof 100")
+    assert head.find(MARKER) + len(MARKER) > 200
+    (tmp_path / "central.c").write_text(head)
+    assert _is_ours(tmp_path / "central.c")
+
+
+@pytest.mark.parametrize("value", ["1e308", "1e200"])
+def test_cli_baked_overflow_is_one_line(tmp_path, value):
+    out = tmp_path / "D"
+    values = ",".join([value] * 3)
+    result = CliRunner().invoke(cli, ["generate", "--dof", "3", "--out", str(out), "--bake-params",
+                                      "--masses", values, "--lengths", values])
+    _refused(result, "l1*m1", "does not fit a C double", "drop --bake-params")
+    assert not out.exists()
+
+
+def test_cprinter_bad_input_is_invalid_input():
+    with pytest.raises(InvalidInputError, match="does not fit a C double"):
+        c_double(float("inf"))
+    with pytest.raises(InvalidInputError, match="1.00E"):  # shortened, not 400 digits
+        c_double(sp.Integer(10) ** 400)
+    with pytest.raises(InvalidInputError, match="inputs must be one of"):
+        ArmCPrinter(3, "nope")
+    with pytest.raises(InvalidInputError, match="DOF"):
+        ArmCPrinter(0)
+    with pytest.raises(InvalidInputError, match="power of a compound base"):
+        ArmCPrinter(2).doprint((sp.Symbol("a") + sp.Symbol("b")) ** 2)
+
+
+@pytest.mark.parametrize("kwargs,message", [
+    ({"dof": 0}, "between 1 and"), ({"dof": "3"}, "whole number"), ({"form": "nope"}, "unknown form"),
+    ({"form": None}, "form must be a string"), ({"form": ["cse"]}, "form must be a string"),
+    ({"arm": [1.0, 1.0, 1.0]}, "must be a PlanarArm"), ({"add_cost": -1}, "add cost"),
+    ({"mul_cost": "x"}, "mul cost must be a number"), ({"mul_cost": float("nan")}, "mul cost"),
+    ({"add_cost": 0, "mul_cost": 0}, "both 0"),
+])
+def test_generate_api_bad_arguments(monkeypatch, kwargs, message):
+    def too_late(*args, **kw):
+        raise AssertionError("derived before checking the arguments")
+
+    monkeypatch.setattr("opcount.codegen.form_program", too_late)
+    with pytest.raises(InvalidInputError, match=message):
+        generate(**{"dof": 3, **kwargs})
+
+
+def test_write_generated_bad_arguments(tmp_path):
+    with pytest.raises(InvalidInputError, match="must be a path"):
+        write_generated(code(1), None)
+    with pytest.raises(InvalidInputError, match="must be a GeneratedCode"):
+        write_generated(None, tmp_path / "x")
+    assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("form", ["cse", "recursive"])
+def test_cli_zero_costs_refused(tmp_path, form):
+    out = tmp_path / "x"
+    result = CliRunner().invoke(cli, ["generate", "--dof", "2", "--form", form, "--out", str(out),
+                                      "--add-cost", "0", "--mul-cost", "0"])
+    _refused(result, "both 0")
+    assert not out.exists()
+
+
 @pytest.mark.parametrize("form", ["cse", "recursive"])
 def test_cli_checks_the_folder_before_generating(tmp_path, monkeypatch, form):
     def too_early(*args, **kwargs):
@@ -570,7 +653,8 @@ def test_cli_out_dot_and_a_symlinked_folder_are_filled(tmp_path, monkeypatch):
     assert not [p for p in (tmp_path / "target").iterdir() if p.name.startswith(".")]
 
 
-@pytest.mark.parametrize("out,words", [("", ["name is empty"]), ("a" * 300, ["File name too long"]),
+@pytest.mark.parametrize("out,words", [("", ["name is empty"]), (" ", ["' '", "blank"]), ("\t ", ["blank"]),
+                                       ("a" * 300, ["File name too long"]),
                                        ("dangling", ["dangling", "symbolic link"])])
 def test_cli_bad_folder_names_are_one_line(tmp_path, monkeypatch, out, words):
     monkeypatch.chdir(tmp_path)  # empty: "" must not silently mean it

@@ -18,6 +18,7 @@ from opcount import PlanarArm
 from opcount.cbuild import STRICT_FLAGS
 from opcount.cli import cli
 from opcount.codegen import write_generated
+from opcount.errors import InvalidInputError
 from opcount.recursive_codegen import generate_recursive, load_recursive
 
 pytestmark = pytest.mark.skipif(shutil.which("gcc") is None and shutil.which("cc") is None,
@@ -198,3 +199,17 @@ def test_simulate_cli_recursive(tmp_path, monkeypatch):
     bad = CliRunner().invoke(cli, ["simulate", "--controller", "recursive", "--hop-latency", "-1"],
                              catch_exceptions=False)
     assert bad.exit_code == 2
+
+
+@pytest.mark.parametrize("kwargs,message", [
+    ({"dof": 0}, "between 1 and"), ({"dof": "3"}, "whole number"), ({"add_cost": -1}, "add cost"),
+    ({"mul_cost": "x"}, "mul cost must be a number"), ({"mul_cost": float("nan")}, "mul cost"),
+    ({"add_cost": 0, "mul_cost": 0}, "both 0"),
+])
+def test_generate_recursive_bad_arguments(monkeypatch, kwargs, message):
+    def too_late(*args, **kw):
+        raise AssertionError("derived before checking the arguments")
+
+    monkeypatch.setattr("opcount.recursive_codegen.recursive_scheme", too_late)
+    with pytest.raises(InvalidInputError, match=message):
+        generate_recursive(**{"dof": 3, **kwargs})

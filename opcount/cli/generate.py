@@ -32,7 +32,8 @@ class _FormChoice(click.Choice):
 @arm_options
 @click.option("--bake-params", is_flag=True,
               help="Fold the numeric masses, lengths and g into the code as constants.")
-@click.option("--force", is_flag=True, help="Overwrite the generated files in an existing, non-empty folder.")
+@click.option("--force", is_flag=True,
+              help="Fill an existing, non-empty folder: overwrite only files opcount wrote, refuse any other.")
 @cost_options
 def command(dof, out, form, masses, lengths, gravity, params, bake_params, force, add_cost, mul_cost):
     """Write C99 controllers: joint_<i>.c per joint (Eq. 4), central.c, messages, header, Makefile.
