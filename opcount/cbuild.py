@@ -23,14 +23,21 @@ API::
 
 `arm` is anything with ``masses``, ``lengths`` and ``gravity`` (a `PlanarArm`);
 for code generated with baked parameters it is passed but not read. Arrays are
-converted with ``numpy.asarray(..., float)`` and must have N entries. The library
-is built into a private temporary folder that lives as long as the object.
-No compiler gives `CompilerNotFound`; a failed compile gives `BuildError` with
-the compiler's first lines of output. Both are `OpcountError`.
+converted with ``numpy.asarray(..., float)`` and must have N entries; gains must be
+finite and >= 0 (checked when `Gains` is made). The library is built into a private
+temporary folder that lives as long as the object. No compiler gives `CompilerNotFound`;
+a failed compile, or a compiler that writes no library, gives `BuildError` with the
+compiler's first lines of output. Both are `OpcountError`.
+
+`load_folder` on a folder of ``opcount generate --form recursive`` returns an
+`opcount.recursive_codegen.RecursiveLibrary` (``lib.torques(arm, kp, kv, q, qd, q_des,
+qd_des, qdd_des)``): that form has its own chain of steps, not the functions above.
 """
 
 from __future__ import annotations
 
+import math
+import operator
 import os
 import shlex
 import shutil
@@ -116,9 +123,12 @@ def compile_folder(folder: str | Path, output: str | Path, cc=None, flags: Seque
     sources = sorted(str(p) for p in folder.glob("*.c"))
     if not sources or not (folder / "opcount_arm.h").is_file():
         raise BuildError(f"{folder} holds no generated controllers (opcount_arm.h and *.c)")
-    argv = [*find_compiler(cc), *flags, *extra, "-fPIC", "-shared", "-I", str(folder), *sources,
-            "-o", str(output), "-lm"]
+    compiler = find_compiler(cc)
+    argv = [*compiler, *flags, *extra, "-fPIC", "-shared", "-I", str(folder), *sources, "-o", str(output), "-lm"]
     _run(argv, "compiling the generated C")
+    if not Path(output).is_file():  # e.g. CC="gcc -fsyntax-only": exit 0, nothing written
+        raise BuildError(f"compiling the generated C: the compiler ({' '.join(compiler)}) exited 0 "
+                         f"but produced no library")
     return Path(output)
 
 
@@ -128,12 +138,30 @@ def _declarations(folder: Path, cc=None) -> str:
     return _run([*find_compiler(cc), "-E", "-P", "-I", str(folder), "-x", "c", "-"], "preprocessing", stub)
 
 
+def _gains(name: str, values) -> tuple[float, ...]:
+    try:
+        out = None if isinstance(values, (str, bytes)) else tuple(float(v) for v in values)
+    except (TypeError, ValueError, OverflowError):
+        out = None
+    if out is None:
+        raise InvalidInputError(f"gains {name} must be a sequence of numbers, one per joint, got {values!r}")
+    bad = [v for v in out if not (math.isfinite(v) and v >= 0)]
+    if bad:
+        raise InvalidInputError(f"gains {name} must be finite and >= 0, got {bad[0]:g}")
+    return out
+
+
 @dataclass(frozen=True)
 class Gains:
-    """Per-joint gains of the control law: kp (position), kv (velocity)."""
+    """Per-joint gains of the control law: kp (position), kv (velocity), each finite and >= 0
+    (stored as tuples of floats; checked once here, so a call pays nothing for it)."""
 
     kp: Sequence[float]
     kv: Sequence[float]
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "kp", _gains("kp", self.kp))
+        object.__setattr__(self, "kv", _gains("kv", self.kv))
 
 
 @dataclass(frozen=True)
@@ -155,7 +183,10 @@ class CompiledArm:
 
         self.ffi = cffi.FFI()
         self.ffi.cdef(declarations)
-        self.lib = self.ffi.dlopen(str(library))
+        try:
+            self.lib = self.ffi.dlopen(str(library))
+        except OSError as exc:
+            raise BuildError(f"cannot load the compiled library {library}: {exc}") from None
         self.path = Path(library)
         self._workdir = workdir  # keeps the temporary build folder alive with the object
         self.dof = self.ffi.typeof("opc_inputs").fields[0][1].type.length
@@ -197,9 +228,13 @@ class CompiledArm:
 
     def joint_control(self, i: int, arm, gains: Gains, inputs: ControlInputs) -> float:
         """tau_i of Eq. 4 by the compiled ``opc_joint_<i>_control`` (i = 1..N)."""
-        if not 1 <= i <= self.dof:
-            raise InvalidInputError(f"joint must be 1..{self.dof}, got {i}")
-        return float(self._joints[i - 1](self._params(arm), self._gains(gains), self._inputs(inputs)))
+        try:
+            k = None if isinstance(i, bool) else operator.index(i)  # an integer; not '1', 1.0 or True
+        except TypeError:
+            k = None
+        if k is None or not 1 <= k <= self.dof:
+            raise InvalidInputError(f"joint must be 1..{self.dof}, got {i!r}")
+        return float(self._joints[k - 1](self._params(arm), self._gains(gains), self._inputs(inputs)))
 
     def joint_controls(self, arm, gains: Gains, inputs: ControlInputs) -> np.ndarray:
         """Every joint controller's torque, each from its own function."""
@@ -207,12 +242,24 @@ class CompiledArm:
         return np.array([float(f(p, k, x)) for f in self._joints])
 
 
-def load_folder(folder: str | Path, cc=None, extra: Sequence[str] = ()) -> CompiledArm:
-    """Compile a generated folder into a private temporary folder and load it."""
+def load_folder(folder: str | Path, cc=None, extra: Sequence[str] = ()):
+    """Compile a generated folder into a private temporary folder and load it: a `CompiledArm`,
+    or for the ``recursive`` form (no ``opc_inputs``; ``opc_recursive_control``) an
+    `opcount.recursive_codegen.RecursiveLibrary`, which is built with the default compiler."""
     folder = Path(folder)
+    declarations = _declarations(folder, cc) if (folder / "opcount_arm.h").is_file() else None
+    if declarations is not None and "opc_inputs" not in declarations:
+        if "opc_recursive_control" not in declarations:
+            raise InvalidInputError(f"{folder}/opcount_arm.h declares no opc_inputs: not generated controllers")
+        if cc is not None or extra:
+            raise InvalidInputError(f"{folder} holds the recursive form: it is built as a RecursiveLibrary with "
+                                    f"the default compiler ($CC), so cc and extra do not apply")
+        from .recursive_codegen import RecursiveLibrary
+
+        return RecursiveLibrary(folder, tempfile.TemporaryDirectory(prefix="opcount-recursive-"))
     work = tempfile.TemporaryDirectory(prefix="opcount-build-")
     library = compile_folder(folder, Path(work.name) / "libopcount_arm.so", cc=cc, extra=extra)
-    return CompiledArm(library, _declarations(folder, cc), work)
+    return CompiledArm(library, declarations, work)  # compile_folder refused a folder without the header
 
 
 def load_generated(code, cc=None, extra: Sequence[str] = ()) -> CompiledArm:

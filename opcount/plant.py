@@ -42,8 +42,8 @@ from sympy.printing.c import C99CodePrinter
 
 from .arm import PlanarArm
 from .cbuild import BuildError, CompilerNotFound, find_compiler
-from .errors import OpcountError
-from .evaluate import compile_program
+from .errors import InvalidInputError, OpcountError
+from .evaluate import compile_program, mass_matrix
 from .newton_euler import ArmSymbols, derive_program
 
 __all__ = [
@@ -53,6 +53,7 @@ __all__ = [
     "plant_c_source",
     "compile_shared",
     "cache_dir",
+    "check_mass_matrix",
 ]
 
 BACKENDS = ("auto", "c", "python")
@@ -73,11 +74,17 @@ def cache_dir() -> Path:
     """Where the compiled plant libraries are kept: $OPCOUNT_CACHE, else $XDG_CACHE_HOME/opcount
     (~/.cache/opcount). The folder is made private (0700); a default folder that is not ours or
     that others can write is not trusted (a library loaded from it runs in this process), and a
-    fresh private temporary folder is used instead."""
+    fresh private temporary folder is used instead. An $OPCOUNT_CACHE that cannot be made a folder
+    raises `OpcountError` (the user chose it: no silent substitute)."""
     env = os.environ.get("OPCOUNT_CACHE")
     if env:
         base = Path(env)
-        base.mkdir(parents=True, exist_ok=True)
+        try:
+            if base.exists() and not base.is_dir():
+                raise NotADirectoryError(0, "not a folder")
+            base.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise OpcountError(f"cache folder OPCOUNT_CACHE={env} is unusable: {exc.strerror or exc}") from None
         return base
     xdg = os.environ.get("XDG_CACHE_HOME")
     base = (Path(xdg) if xdg else Path.home() / ".cache") / "opcount"
@@ -105,25 +112,36 @@ def compile_shared(source: str, stem: str) -> Path:
     """Compile one C translation unit to a shared library, cached by the hash of its text and
     the compiler command (so each N is built once, not once per run).
 
-    Raises `cbuild.CompilerNotFound` or `cbuild.BuildError`.
+    Raises `cbuild.CompilerNotFound`, `cbuild.BuildError` (also for a compiler that writes no
+    library) or `OpcountError` (a cache folder that cannot be written).
     """
     cc = find_compiler()
     flags = ["-std=c99", "-O2", "-fPIC", "-shared"]
     digest = hashlib.sha256(" ".join([*cc, *flags, source]).encode()).hexdigest()[:16]
     folder = cache_dir()
     lib = folder / f"{stem}-{digest}.so"
-    if lib.exists():
+    if lib.is_file():
         return lib
-    work = Path(tempfile.mkdtemp(dir=folder, prefix=f".{stem}-"))
+    try:
+        work = Path(tempfile.mkdtemp(dir=folder, prefix=f".{stem}-"))
+    except OSError as exc:  # read-only, not ours, /proc...
+        raise OpcountError(f"cache folder {folder} is unusable: {exc.strerror or exc}") from None
     try:
         src = work / f"{stem}.c"
         src.write_text(source)
         out = work / lib.name
-        proc = subprocess.run([*cc, *flags, str(src), "-o", str(out), "-lm"], capture_output=True, text=True)
+        try:
+            proc = subprocess.run([*cc, *flags, str(src), "-o", str(out), "-lm"], capture_output=True, text=True)
+        except OSError as exc:  # the compiler, not the folder
+            raise CompilerNotFound(f"C compiler {cc[0]!r} cannot be run: {exc.strerror or exc}") from None
         if proc.returncode != 0:
             first = (proc.stderr.strip().splitlines() or ["(no message)"])[0]
             raise BuildError(f"compiling the plant failed: {first}")
+        if not out.is_file():  # e.g. CC="gcc -fsyntax-only": exit 0, nothing written
+            raise BuildError(f"the C compiler ({' '.join(cc)}) exited 0 but produced no library")
         os.replace(out, lib)  # atomic: a concurrent build of the same text is harmless
+    except OSError as exc:
+        raise OpcountError(f"cache folder {folder} is unusable: {exc.strerror or exc}") from None
     finally:
         shutil.rmtree(work, ignore_errors=True)
     return lib
@@ -248,8 +266,34 @@ def _c_library(dof: int):
 
     ffi = cffi.FFI()
     ffi.cdef(_CDEF)
-    lib = ffi.dlopen(str(compile_shared(plant_c_source(dof), f"opcount-plant-{dof}")))
+    path = compile_shared(plant_c_source(dof), f"opcount-plant-{dof}")
+    try:
+        lib = ffi.dlopen(str(path))
+    except OSError as exc:  # a damaged cached library, or not one for this machine
+        raise BuildError(f"cannot load the compiled plant {path}: {exc}") from None
     return ffi, lib
+
+
+def check_mass_matrix(arm: PlanarArm, q) -> None:
+    """Raise `InvalidInputError` unless M(q) is finite and positive definite to double precision.
+
+    Judged on M scaled to a unit diagonal (the plant's Cholesky solve is exact to scaling, so one
+    huge mass is harmless): its smallest eigenvalue must exceed N eps times its largest (numpy's
+    rank tolerance), and the diagonal must be normal. Otherwise the solve (and the PID rates'
+    M^-1) would fail or return noise."""
+    with np.errstate(all="ignore"):
+        M = mass_matrix(arm, q)
+        if not np.isfinite(M).all():
+            raise InvalidInputError("the mass matrix of this arm overflows double precision: "
+                                    "masses/lengths too large")
+        d = np.sqrt(np.diag(M))
+        ok = bool(np.all(d * d >= np.finfo(float).tiny))
+        if ok:
+            eig = np.linalg.eigvalsh(M / np.outer(d, d))
+            ok = eig[0] > len(eig) * np.finfo(float).eps * eig[-1]
+    if not ok:
+        raise InvalidInputError("the mass matrix of this arm is singular to double precision: "
+                                "masses/lengths too disparate")
 
 
 def _cholesky_solve(M: list[list[float]], r: list[float]) -> list[float] | None:
@@ -284,11 +328,14 @@ class ArmPlant:
     arm : PlanarArm
     backend : str
         ``"c"`` (compiled, cached) or ``"python"``.
+    fallback : str or None
+        Why ``backend="auto"`` could not use C (no compiler, an unusable cache folder...).
     """
 
     arm: PlanarArm
     backend: str
     _handle: Any = field(default=None, repr=False, compare=False)
+    fallback: str | None = field(default=None, compare=False)  # why "auto" ended on Python
 
     @property
     def dof(self) -> int:
@@ -408,15 +455,19 @@ class ArmPlant:
 def make_plant(arm: PlanarArm, backend: str = "auto") -> ArmPlant:
     """The plant of `arm` on `backend` (``"auto"``: C if a compiler works, else Python).
 
-    Raises `cbuild.CompilerNotFound` or `cbuild.BuildError` for ``backend="c"`` without a
-    working compiler.
+    Raises `OpcountError` (`cbuild.CompilerNotFound`, `cbuild.BuildError`, an unusable cache
+    folder) for ``backend="c"`` when C cannot be used.
     """
-    if backend not in BACKENDS:
-        raise ValueError(f"unknown backend {backend!r}; choose from {', '.join(BACKENDS)}")
+    if not isinstance(backend, str) or backend not in BACKENDS:
+        raise InvalidInputError(f"unknown backend {backend!r}; choose from {', '.join(BACKENDS)}")
+    if not isinstance(arm, PlanarArm):
+        raise InvalidInputError(f"arm must be a PlanarArm, got {arm!r}")
+    reason = None
     if backend in ("auto", "c"):
         try:
             return ArmPlant(arm, "c", _c_library(arm.dof))
-        except (CompilerNotFound, BuildError):
+        except OpcountError as exc:
             if backend == "c":
                 raise
-    return ArmPlant(arm, "python", compile_program(derive_program(arm.dof, "correct")))
+            reason = str(exc)
+    return ArmPlant(arm, "python", compile_program(derive_program(arm.dof, "correct")), reason)

@@ -12,6 +12,13 @@ instants and torque switches), with steps of at most ``plant_step`` (default 0.1
 state after every step is kept. Tracking error e = q_des - q; per joint, RMS error is
 sqrt((1/T) integral e^2 dt) by the trapezoid rule over those steps, and max error max |e|.
 
+Inputs are bounded so that every time and the desired motion stay finite: times (T_s, T_d, time
+per unit, hop latency, plant step) and cost weights at most `opcount.analysis.MAX_WEIGHT` (1e12),
+the trajectory as in `opcount.trajectory` (angles 1e3 rad, 1e6 Hz), |initial error| <=
+`MAX_ANGLE` (1e3 rad) and |initial rate error| <= `MAX_RATE` (1e10 rad/s, above the fastest desired
+rate 2 pi 1e6 x 1e3). The arm's mass matrix at the initial pose must be positive definite to double
+precision (`plant.check_mass_matrix`).
+
 A run whose state stops being finite, or whose error exceeds ``divergence_limit`` (rad) at a
 sample, is stopped and reported as diverged, with when and why; it gets no error figures.
 
@@ -32,6 +39,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 import pandas as pd
 
+from .analysis import check_cost_weight
 from .arm import PlanarArm
 from .controllers import (
     ACCOUNTINGS,
@@ -42,8 +50,8 @@ from .controllers import (
     make_controller,
 )
 from .errors import InvalidInputError
-from .plant import make_plant
-from .trajectory import SinusoidalTrajectory, default_trajectory, per_joint
+from .plant import BACKENDS, check_mass_matrix, make_plant
+from .trajectory import MAX_ANGLE, SinusoidalTrajectory, default_trajectory, per_joint
 
 __all__ = [
     "DEFAULT_KP",
@@ -54,6 +62,7 @@ __all__ = [
     "DEFAULT_DIVERGENCE_LIMIT",
     "MAX_SAMPLES",
     "MAX_PLANT_STEPS",
+    "MAX_RATE",
     "max_plant_steps",
     "check_work",
     "Scenario",
@@ -77,6 +86,16 @@ DEFAULT_DIVERGENCE_LIMIT = 10.0  # rad
 # 0.48e6); a kept plant step ~180 bytes on the 3R arm (1e7: ~2 GB), and the state grows with N.
 MAX_SAMPLES = 2_000_000
 MAX_PLANT_STEPS = 10_000_000  # for N <= 3; 3e7 / N above (`max_plant_steps`)
+MAX_RATE = 1e10  # rad/s: |initial rate error|; above the fastest desired rate, 2 pi 1e6 Hz x 1e3 rad
+
+
+def _time(name: str, value, positive: bool = False) -> float:
+    """A time in s: a finite number >= 0 (> 0 if `positive`), at most MAX_WEIGHT (1e12 s) like
+    every time of the tool, so T_d = cost x time per unit stays finite."""
+    x = float(check_cost_weight(name, value))
+    if positive and x == 0:
+        raise InvalidInputError(f"{name} must be > 0, got {value!r}")
+    return x
 
 
 def max_plant_steps(dof: int) -> int:
@@ -120,18 +139,27 @@ class Scenario:
     pid_gains: tuple[tuple[float, ...], tuple[float, ...], tuple[float, ...]] | None = None
 
     def __post_init__(self) -> None:
+        if not isinstance(self.arm, PlanarArm):
+            raise InvalidInputError(f"arm must be a PlanarArm, got {self.arm!r}")
+        if not isinstance(self.trajectory, SinusoidalTrajectory):
+            raise InvalidInputError(f"trajectory must be a SinusoidalTrajectory, got {self.trajectory!r}")
         n = self.arm.dof
         if self.trajectory.dof != n:
             raise InvalidInputError(f"trajectory has {self.trajectory.dof} joints, the arm {n}")
-        if not (math.isfinite(self.duration) and self.duration > 0):
-            raise InvalidInputError(f"duration must be positive, got {self.duration}")
-        for name in ("kp", "kv", "initial_error", "initial_rate_error"):
-            object.__setattr__(self, name, per_joint(name.replace("_", " "), getattr(self, name), n))
+        object.__setattr__(self, "duration", _time("duration", self.duration, positive=True))
+        for name, bound, unit in (("kp", None, ""), ("kv", None, ""), ("initial_error", MAX_ANGLE, " rad"),
+                                  ("initial_rate_error", MAX_RATE, " rad/s")):
+            object.__setattr__(self, name, per_joint(name.replace("_", " "), getattr(self, name), n, bound, unit))
         _check_gains("gains kp and kv", kp=self.kp, kv=self.kv)
         if self.pid_gains is not None:
-            gains = tuple(per_joint(f"pid {k}", g, n) for k, g in zip(("kp", "kv", "ki"), self.pid_gains))
-            if len(gains) != 3:
-                raise InvalidInputError("pid gains: need kp, kv and ki")
+            try:
+                parts = () if isinstance(self.pid_gains, (str, bytes)) else tuple(self.pid_gains)
+            except TypeError:
+                parts = ()
+            if len(parts) != 3:
+                raise InvalidInputError(f"pid gains: need (kp, kv, ki), each one value or one per joint, "
+                                        f"got {self.pid_gains!r}")
+            gains = tuple(per_joint(f"pid {k}", g, n) for k, g in zip(("kp", "kv", "ki"), parts))
             _check_gains("PID gains", **dict(zip(("pid kp", "pid kv", "pid ki"), gains)))
             object.__setattr__(self, "pid_gains", gains)
 
@@ -162,7 +190,9 @@ def default_scenario(arm: PlanarArm | None = None, duration: float = DEFAULT_DUR
     kv = 2 sqrt(kp) (critically damped error), starting on the desired trajectory."""
     from .arm import default_arm
 
-    arm = arm or default_arm(3)
+    arm = default_arm(3) if arm is None else arm
+    if not isinstance(arm, PlanarArm):
+        raise InvalidInputError(f"arm must be a PlanarArm, got {arm!r}")
     kp = per_joint("kp", kp, arm.dof)
     _check_gains("gains kp and kv", kp=kp)  # before the square root below
     kv = tuple(2 * math.sqrt(k) for k in kp) if kv is None else per_joint("kv", kv, arm.dof)
@@ -185,6 +215,9 @@ class Timing:
         Sampling period (> 0) and delay (>= 0) for every controller; None: from the cost.
     add_cost, mul_cost : number
         Weights of an addition and a multiplication.
+
+    Every time here is at most `opcount.analysis.MAX_WEIGHT` (1e12 s), and the weights too
+    (`check_cost_weight`), so T_d and T_s are always finite.
     hop_latency : float
         Seconds per message hop, for the ``recursive`` controller only: its T_d is the latency
         of `opcount.timing` (both sweeps in sequence plus 2(N-1) hops); the others' T_d stays
@@ -200,16 +233,19 @@ class Timing:
     hop_latency: float = 0.0
 
     def __post_init__(self) -> None:
-        if self.accounting not in ACCOUNTINGS:
-            raise InvalidInputError(f"accounting must be one of {', '.join(ACCOUNTINGS)}")
-        if not (math.isfinite(self.time_per_unit) and self.time_per_unit >= 0):
-            raise InvalidInputError(f"time per unit must be >= 0, got {self.time_per_unit}")
-        if self.ts is not None and not (math.isfinite(self.ts) and self.ts > 0):
-            raise InvalidInputError(f"sampling period T_s must be > 0, got {self.ts}")
-        if self.td is not None and not (math.isfinite(self.td) and self.td >= 0):
-            raise InvalidInputError(f"delay T_d must be >= 0, got {self.td}")
-        if not (math.isfinite(self.hop_latency) and self.hop_latency >= 0):
-            raise InvalidInputError(f"hop latency must be >= 0, got {self.hop_latency}")
+        if not isinstance(self.accounting, str) or self.accounting not in ACCOUNTINGS:
+            raise InvalidInputError(f"accounting must be one of {', '.join(ACCOUNTINGS)}, got {self.accounting!r}")
+        fields = {"time_per_unit": _time("time per unit", self.time_per_unit),
+                  "hop_latency": _time("hop latency", self.hop_latency),
+                  # each weight alone: both 0 is fine with td given, and `resolve` names it otherwise
+                  "add_cost": check_cost_weight("add cost", self.add_cost),
+                  "mul_cost": check_cost_weight("mul cost", self.mul_cost)}
+        if self.ts is not None:
+            fields["ts"] = _time("sampling period T_s", self.ts, positive=True)
+        if self.td is not None:
+            fields["td"] = _time("delay T_d", self.td)
+        for name, value in fields.items():
+            object.__setattr__(self, name, value)
 
     def resolve(self, controller: str, dof: int) -> tuple[float, float, float | int, str]:
         """(T_s, T_d, cost, basis of the cost) for `controller`."""
@@ -557,14 +593,15 @@ def simulate(scenario: Scenario, controllers: Sequence[str] = CONTROLLERS, timin
     """
     import time
 
-    if not (divergence_limit > 0):
-        raise InvalidInputError("divergence limit must be > 0")
+    controllers, plant_step, divergence_limit = _check_inputs(scenario, controllers, timing, plant_step, backend,
+                                                              divergence_limit)
     arm = scenario.arm
     timings, steps, pid_gains = _check_all(scenario, controllers, timing, plant_step)
     plant = make_plant(arm, backend)
     notes = []
     if plant.backend != "c" and backend == "auto":
-        notes.append("no working C compiler: the plant is integrated in Python (slower)")
+        notes.append(f"the plant's C could not be used ({plant.fallback or 'no working C compiler'}); "
+                     f"it is integrated in Python (slower)")
     runs = []
     for name, (ts, td, cost, basis) in timings.items():
         ctrl, reason = make_controller(name, arm, scenario.kp, scenario.kv, pid_gains, backend)
@@ -587,6 +624,28 @@ def simulate(scenario: Scenario, controllers: Sequence[str] = CONTROLLERS, timin
     return replace(result, notes=tuple(notes) + _comparison_notes(result)) if comparisons else result
 
 
+def _check_inputs(scenario, controllers, timing, plant_step, backend, divergence_limit) -> tuple:
+    """The arguments of `simulate` and the sweep, checked: returns the controllers' names as a
+    tuple (a single name may be a string), the plant step and the divergence limit as floats."""
+    if not isinstance(scenario, Scenario):
+        raise InvalidInputError(f"scenario must be a Scenario (see default_scenario), got {scenario!r}")
+    if not isinstance(timing, Timing):
+        raise InvalidInputError(f"timing must be a Timing, got {timing!r}")
+    if not isinstance(backend, str) or backend not in BACKENDS:
+        raise InvalidInputError(f"unknown backend {backend!r}; choose from {', '.join(BACKENDS)}")
+    try:
+        limit = float(divergence_limit)
+    except (TypeError, ValueError):
+        limit = math.nan
+    if not limit > 0:
+        raise InvalidInputError(f"divergence limit must be a number > 0, got {divergence_limit!r}")
+    try:
+        names = (controllers,) if isinstance(controllers, str) else tuple(controllers)
+    except TypeError:
+        raise InvalidInputError(f"controllers must be a sequence of names, got {controllers!r}") from None
+    return names, _time("plant step", plant_step, positive=True), limit
+
+
 def _check_all(scenario: Scenario, controllers: Sequence[str], timing: Timing, plant_step: float):
     """Every controller's timing and amount of work, checked before anything is compiled,
     allocated or run: ({name: (T_s, T_d, cost, basis)}, {name: plant step}, PID gains or None)."""
@@ -596,8 +655,8 @@ def _check_all(scenario: Scenario, controllers: Sequence[str], timing: Timing, p
         if name not in CONTROLLERS + EXTRA_CONTROLLERS:
             raise InvalidInputError(f"unknown controller {name!r}; choose from "
                                     f"{', '.join(CONTROLLERS + EXTRA_CONTROLLERS)}")
-    if not (math.isfinite(plant_step) and plant_step > 0):
-        raise InvalidInputError(f"plant step must be > 0, got {plant_step}")
+    plant_step = _time("plant step", plant_step, positive=True)
+    check_mass_matrix(scenario.arm, scenario.initial_state()[:scenario.arm.dof])  # before M^-1 below
     pid_gains = scenario.resolved_pid_gains() if "pid" in controllers else None
     timings = {name: timing.resolve(name, scenario.arm.dof) for name in dict.fromkeys(controllers)}
     steps = {name: _plant_step(name, scenario, pid_gains, plant_step) for name in timings}
@@ -702,11 +761,16 @@ def sweep_time_per_unit(scenario: Scenario, values: Sequence[float], controllers
     """`simulate` once per time per unit in `values` (> 0 each; `timing.td` must be None, since
     the delay is what is swept), keeping only the error figures (all joints together). Every value's
     timing and work is checked before the first run; `progress` gets one bar per run."""
+    controllers, plant_step, divergence_limit = _check_inputs(scenario, controllers, timing, plant_step, backend,
+                                                              divergence_limit)
     if timing.td is not None:
         raise InvalidInputError("a time-per-unit sweep varies T_d: do not fix T_d as well")
-    values = tuple(float(v) for v in values)
-    if not values or any(not (math.isfinite(v) and v > 0) for v in values):
-        raise InvalidInputError("time per unit values must be positive")
+    try:
+        values = tuple(_time("time per unit", v, positive=True) for v in values)
+    except TypeError:
+        raise InvalidInputError(f"time per unit values must be a sequence of numbers, got {values!r}") from None
+    if not values:
+        raise InvalidInputError("time per unit values: none given")
     rows, notes = [], []
     pairs = [(v, c) for v in values for c in dict.fromkeys(controllers)]
     for value in values:  # every run's timing and work, before the first one

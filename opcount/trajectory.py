@@ -5,6 +5,10 @@
 with its first and second derivatives in closed form. Defaults (`default_trajectory`):
 A = 0.5 rad, f = 0.2 Hz, phi = 0, offset = 0 for every joint, a slow swing about the
 arm stretched out along x (the paper states only "a sinusoidal trajectory" for each joint).
+
+Bounds (so q_des and its derivatives are always finite and an angle keeps sub-picoradian
+resolution): |amplitude|, |offset|, |phase| <= `MAX_ANGLE` (1e3 rad), 0 <= frequency <=
+`MAX_FREQUENCY` (1e6 Hz).
 """
 
 from __future__ import annotations
@@ -25,17 +29,28 @@ __all__ = [
     "SinusoidalTrajectory",
     "default_trajectory",
     "per_joint",
+    "MAX_ANGLE",
+    "MAX_FREQUENCY",
 ]
 
 DEFAULT_AMPLITUDE = 0.5  # rad
 DEFAULT_FREQUENCY = 0.2  # Hz
 DEFAULT_PHASE = 0.0  # rad
 DEFAULT_OFFSET = 0.0  # rad
+# Beyond 1e3 rad an angle's float spacing passes 1e-13 rad (at 1e308 sin is noise and q_des - q is 0);
+# 1e6 Hz keeps a w^2 A of 4e16 rad/s^2 finite and is far beyond any arm.
+MAX_ANGLE = 1e3  # rad
+MAX_FREQUENCY = 1e6  # Hz
 
 
-def per_joint(name: str, values: float | Sequence[float], dof: int) -> tuple[float, ...]:
-    """`values` as `dof` finite floats; a single value is repeated for every joint."""
-    vals = [values] if isinstance(values, (int, float)) else list(values)
+def per_joint(name: str, values: float | Sequence[float], dof: int, bound: float | None = None,
+              unit: str = "") -> tuple[float, ...]:
+    """`values` as `dof` finite floats; a single value is repeated for every joint. With
+    `bound`, each |value| must be at most it (`unit` names its unit in the message)."""
+    try:
+        vals = [values] if isinstance(values, (str, bytes)) else list(values)
+    except TypeError:  # one number (or something float() below names)
+        vals = [values]
     if len(vals) == 1:
         vals = vals * dof
     if len(vals) != dof:
@@ -44,10 +59,12 @@ def per_joint(name: str, values: float | Sequence[float], dof: int) -> tuple[flo
     for v in vals:
         try:
             x = float(v)
-        except (TypeError, ValueError):
+        except (TypeError, ValueError, OverflowError):
             raise InvalidInputError(f"{name}: {v!r} is not a number") from None
         if not math.isfinite(x):
             raise InvalidInputError(f"{name}: {v!r} is not finite")
+        if bound is not None and abs(x) > bound:
+            raise InvalidInputError(f"{name}: {x:g} is out of range (|{name}| <= {bound:g}{unit})")
         out.append(x)
     return tuple(out)
 
@@ -68,9 +85,12 @@ class SinusoidalTrajectory:
     offset: tuple[float, ...]
 
     def __post_init__(self) -> None:
+        if isinstance(self.amplitude, (str, bytes)) or not hasattr(self.amplitude, "__len__"):
+            raise InvalidInputError(f"amplitude: need a sequence, one value per joint, got {self.amplitude!r}")
         n = len(self.amplitude)
-        for name in ("amplitude", "frequency", "phase", "offset"):
-            object.__setattr__(self, name, per_joint(name, getattr(self, name), n))
+        for name, bound, unit in (("amplitude", MAX_ANGLE, " rad"), ("frequency", MAX_FREQUENCY, " Hz"),
+                                  ("phase", MAX_ANGLE, " rad"), ("offset", MAX_ANGLE, " rad")):
+            object.__setattr__(self, name, per_joint(name, getattr(self, name), n, bound, unit))
         if any(f < 0 for f in self.frequency):
             raise InvalidInputError("frequency must be >= 0")
 

@@ -106,3 +106,25 @@ def test_c_and_python_plants_agree():
     xc, _, _ = _integrate(make_plant(arm, "c"), x0, tau, 1e-3, 50)
     xp, _, _ = _integrate(make_plant(arm, "python"), x0, tau, 1e-3, 50)
     assert np.allclose(xc, xp, rtol=0, atol=1e-11)
+
+
+def test_mass_matrix_check_is_relative_to_each_joint():
+    from opcount.errors import InvalidInputError
+    from opcount.plant import check_mass_matrix
+
+    check_mass_matrix(default_arm(3), [0.0] * 3)
+    check_mass_matrix(PlanarArm([1e150, 1, 1], [5, 6, 5], 9.81), [0.0] * 3)  # joint 1 only: a scaling
+    for arm in (PlanarArm([1, 1, 1e150], [5, 6, 5], 9.81),  # the tip's mass swamps every other inertia
+                PlanarArm([1, 1, 1], [1e-170, 1, 1], 9.81),  # joints 1 and 2 coincide
+                PlanarArm([1], [1e-200], 9.81)):  # M = m l^2 underflows
+        with pytest.raises(InvalidInputError, match="singular to double precision"):
+            check_mass_matrix(arm, [0.0] * arm.dof)
+    with pytest.raises(InvalidInputError, match="overflows"):
+        check_mass_matrix(PlanarArm([1e300] * 3, [1e10] * 3, 9.81), [0.0] * 3)
+
+
+def test_make_plant_bad_backend_is_invalid_input():
+    from opcount.errors import InvalidInputError
+
+    with pytest.raises(InvalidInputError, match="unknown backend"):
+        make_plant(default_arm(2), "fortran")

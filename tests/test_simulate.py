@@ -439,3 +439,177 @@ def test_progress_bars_are_labelled_by_controller(monkeypatch):
     assert [n for d in labels for n in names if n in d] == ["distributed", "pid", "distributed", "central",
                                                             "distributed", "central"]
     assert "1e-05 s per unit" in labels[2] and "2e-05 s per unit" in labels[5]
+
+
+# --- bounds, the mass matrix, clashing outputs, a broken environment, the API boundary -------------
+
+
+@pytest.mark.filterwarnings("error")  # a numpy warning would fail the run
+@pytest.mark.parametrize("args, words", [
+    (["--time-per-unit", "1e308", "-c", "distributed"], ["time per unit", "at most 1e+12"]),
+    (["--sweep-time-per-unit", "1e308", "-c", "distributed"], ["time per unit", "at most 1e+12"]),
+    (["--ts", "1e13"], ["T_s", "at most 1e+12"]),
+    (["--td", "1e308"], ["T_d", "at most 1e+12"]),
+    (["--hop-latency", "1e308", "-c", "recursive"], ["hop latency", "at most"]),
+    (["--frequency", "1e308", "-c", "central"], ["frequency", "1e+06 hz"]),
+    (["--offset", "1e308", "-c", "central"], ["offset", "1000 rad"]),
+    (["--amplitude", "-2e3"], ["amplitude", "1000 rad"]),
+    (["--phase", "1e4"], ["phase", "1000 rad"]),
+    (["--initial-error", "1e300"], ["initial error", "1000 rad"]),
+    (["--initial-rate-error", "1e11"], ["initial rate error", "1e+10 rad/s"]),
+])
+def test_cli_absurd_times_and_trajectories_refused(monkeypatch, args, words):
+    _no_work(monkeypatch)
+    line = one_error_line(CliRunner().invoke(cli, ["simulate", "--duration", "1", *args]))
+    assert all(w.lower() in line.lower() for w in words), line
+
+
+@pytest.mark.filterwarnings("error")
+def test_runs_at_the_bounds_are_finite_and_quiet():
+    s = default_scenario(duration=0.01, trajectory=default_trajectory(3, amplitude=1e3, frequency=1e6, offset=1e3),
+                         initial_error=1e3, initial_rate_error=1e10)
+    r = simulate(s, ["central", "pid"], Timing(time_per_unit=1e12, add_cost=1e12, mul_cost=1e12, ts=1e-3))
+    assert all(math.isfinite(run.td) and np.isfinite(run.q_des).all() for run in r.runs)
+    r.to_pandas()
+    assert simulate(s, ["central"], Timing(ts=1e-3, td=1e12)).run("central").td == 1e12
+
+
+@pytest.mark.parametrize("args", [
+    ["--lengths", "1e-170,1,1", "-c", "pid"],
+    ["--dof", "1", "--lengths", "1e-200", "-c", "pid"],
+    ["--dof", "1", "--lengths", "1e-200", "-c", "central"],
+])
+def test_cli_singular_mass_matrix_one_line(monkeypatch, args):
+    _no_work(monkeypatch)
+    line = one_error_line(CliRunner().invoke(cli, ["simulate", "--duration", "1", *args]))
+    assert "mass matrix of this arm is singular to double precision" in line, line
+
+
+@pytest.mark.parametrize("args", [
+    ["--csv", "x.png", "--plot", "x.png"],
+    ["--csv", "a.csv", "--output", "a.csv"],
+    ["--plot", "p.svg", "-o", "./p.svg"],
+    ["--csv", "link.csv", "--output", "real.csv"],  # a symlink to the other
+])
+def test_cli_two_outputs_on_one_file_refused(tmp_path, monkeypatch, args):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "real.csv").write_text("keep\n")
+    (tmp_path / "link.csv").symlink_to("real.csv")
+    _no_work(monkeypatch)
+    line = one_error_line(CliRunner().invoke(cli, ["simulate", "--duration", "0.1", *args]))
+    assert "name the same file" in line, line
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["link.csv", "real.csv"]
+    assert (tmp_path / "real.csv").read_text() == "keep\n"
+
+
+@pytest.fixture
+def fresh_builds(monkeypatch):
+    """The plant and the controllers built anew (their in-process caches emptied before and after)."""
+    from opcount import controllers, plant
+
+    for f in (plant._c_library, controllers._compiled):
+        f.cache_clear()
+    yield monkeypatch
+    monkeypatch.undo()
+    for f in (plant._c_library, controllers._compiled):
+        f.cache_clear()
+
+
+@pytest.mark.parametrize("cache", ["file", "/proc/opcount-x"])
+def test_unusable_cache_folder_one_line_or_python_fallback(tmp_path, fresh_builds, cache):
+    from opcount import simulate as sim
+
+    cache = tmp_path / "file" if cache == "file" else cache
+    (tmp_path / "file").write_text("")
+    fresh_builds.setenv("OPCOUNT_CACHE", str(cache))
+    fresh_builds.setattr(sim, "_run", lambda *a: (_ for _ in ()).throw(AssertionError("ran")))
+    line = one_error_line(CliRunner().invoke(cli, ["simulate", "--duration", "0.01", "--ts", "1e-3", "-c", "pid",
+                                                   "--backend", "c"]))
+    assert f"cache folder OPCOUNT_CACHE={cache} is unusable" in line, line
+    fresh_builds.undo()
+    fresh_builds.setenv("OPCOUNT_CACHE", str(cache))
+    r = simulate(default_scenario(duration=0.01), ["pid"], Timing(ts=1e-3))
+    assert r.plant_backend == "python" and any("cache folder" in n and "Python" in n for n in r.notes)
+
+
+def test_compiler_that_writes_no_library_is_a_build_error(tmp_path, fresh_builds):
+    from opcount.cbuild import BuildError, compile_folder
+    from opcount.codegen import generate, write_generated
+    from opcount.plant import compile_shared
+
+    fresh_builds.setenv("OPCOUNT_CACHE", str(tmp_path / "cache"))
+    fresh_builds.setenv("CC", "gcc -fsyntax-only")
+    with pytest.raises(BuildError, match="exited 0 but produced no library"):
+        compile_shared("int f(void) { return 0; }\n", "opcount-test")
+    write_generated(generate(1), tmp_path / "c")
+    with pytest.raises(BuildError, match="produced no library"):
+        compile_folder(tmp_path / "c", tmp_path / "lib.so")
+    line = one_error_line(CliRunner().invoke(cli, ["simulate", "--duration", "0.01", "--ts", "1e-3", "-c", "pid",
+                                                   "--backend", "c"]))
+    assert "produced no library" in line, line
+
+
+def _joint_control_bad():
+    from opcount.cbuild import ControlInputs, Gains
+    from opcount.controllers import _compiled
+
+    x = ControlInputs(*[[0.0] * 3] * 5)
+    _compiled(3, "cse").joint_control("1", default_arm(3), Gains([1.0] * 3, [1.0] * 3), x)
+
+
+@pytest.mark.parametrize("call, message", [
+    (lambda: Timing(time_per_unit="a"), "time per unit must be a number"),
+    (lambda: Timing(time_per_unit=1e13), "at most 1e\\+12"),
+    (lambda: Timing(add_cost=float("nan")), "add cost"),
+    (lambda: Timing(add_cost=-1), "add cost"),
+    (lambda: Timing(mul_cost="x"), "mul cost"),
+    (lambda: Timing(ts="1e-3x"), "T_s"),
+    (lambda: Timing(accounting=None), "accounting"),
+    (lambda: simulate(default_scenario(duration=0.01), ["pid"], backend="x"), "unknown backend 'x'"),
+    (lambda: simulate(default_scenario(duration=0.01), ["pid"], timing=None), "timing must be a Timing"),
+    (lambda: simulate(None), "scenario must be a Scenario"),
+    (lambda: simulate(default_scenario(duration=0.01), ["pid"], plant_step="a"), "plant step"),
+    (lambda: sweep_time_per_unit(default_scenario(duration=0.01), 1e-6), "sequence of numbers"),
+    (lambda: default_scenario(arm=3), "arm must be a PlanarArm"),
+    (lambda: default_scenario(duration="long"), "duration"),
+    (lambda: default_scenario(pid_gains=1), "pid gains: need \\(kp, kv, ki\\)"),
+    (lambda: default_scenario(kp=None), "kp"),
+    (lambda: __import__("opcount.cbuild").cbuild.Gains([-1, 1, 1], [1, 1, 1]), "kp must be finite and >= 0"),
+    (lambda: __import__("opcount.cbuild").cbuild.Gains([1, 1, 1], [1, float("inf"), 1]), "kv must be finite"),
+    (lambda: __import__("opcount.cbuild").cbuild.Gains(1, 1), "sequence of numbers"),
+    (_joint_control_bad, "joint must be 1..3, got '1'"),
+])
+def test_api_bad_arguments_raise_invalid_input(call, message):
+    with pytest.raises(InvalidInputError, match=message):
+        call()
+
+
+def test_api_timing_values_are_checked_numbers():
+    t = Timing(time_per_unit="2e-6", ts=1e-3, add_cost=1.0)
+    assert t.time_per_unit == 2e-6 and t.ts == 1e-3 and t.add_cost == 1 and isinstance(t.add_cost, int)
+    assert Timing(add_cost=0, mul_cost=0, td=1e-3).add_cost == 0  # weights of 0 are fine with T_d fixed
+    assert simulate(default_scenario(duration=0.01), "pid", Timing(ts=1e-3)).runs[0].controller == "pid"
+
+
+def test_load_folder_of_the_recursive_form(tmp_path):
+    from opcount.cbuild import load_folder
+    from opcount.controllers import _compiled
+    from opcount.recursive_codegen import RecursiveLibrary
+
+    res = CliRunner().invoke(cli, ["generate", "--dof", "2", "--form", "recursive", "--out", str(tmp_path / "r")])
+    assert res.exit_code == 0, res.output
+    lib = load_folder(tmp_path / "r")
+    assert isinstance(lib, RecursiveLibrary) and lib.dof == 2
+    arm, kp, kv = PlanarArm([2.0, 3.0], [1.0, 0.5], 9.81), [100.0, 50.0], [20.0, 10.0]
+    x = [0.1, -0.2], [0.3, 0.1], [0.0, 0.1], [0.2, 0.0], [1.0, -1.0]
+    from opcount.cbuild import ControlInputs, Gains
+
+    expected = _compiled(2, "cse").central_control(arm, Gains(kp, kv), ControlInputs(*x))
+    assert np.allclose(lib.torques(arm, kp, kv, *x), expected, rtol=1e-12, atol=1e-9)
+    with pytest.raises(InvalidInputError, match="recursive form"):
+        load_folder(tmp_path / "r", cc="gcc")
+    (tmp_path / "other").mkdir()
+    (tmp_path / "other" / "opcount_arm.h").write_text("int x;\n")
+    (tmp_path / "other" / "a.c").write_text("int x;\n")
+    with pytest.raises(InvalidInputError, match="declares no opc_inputs"):
+        load_folder(tmp_path / "other")
