@@ -139,7 +139,9 @@ class Program:
 
         Exponential in N for the torques: meant for small arms (printing, tests).
         """
+        expr = sp.sympify(expr)
         memo: dict[sp.Symbol, sp.Expr] = {}
-        for qty in self.quantities:
+        # Only what `expr` depends on: inlining every quantity would cost the whole torques each time.
+        for qty in self.ancestors(s for s in expr.free_symbols if s in self.by_symbol):
             memo[qty.symbol] = qty.expr.xreplace(memo)
-        return sp.sympify(expr).xreplace(memo)
+        return expr.xreplace(memo)
