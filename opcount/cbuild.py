@@ -43,6 +43,7 @@ import shlex
 import shutil
 import subprocess
 import tempfile
+import weakref
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -189,6 +190,8 @@ class CompiledArm:
             raise BuildError(f"cannot load the compiled library {library}: {exc}") from None
         self.path = Path(library)
         self._workdir = workdir  # keeps the temporary build folder alive with the object
+        if workdir is not None:  # removed with the object (or at exit), explicitly: no ResourceWarning
+            weakref.finalize(self, workdir.cleanup)
         self.dof = self.ffi.typeof("opc_inputs").fields[0][1].type.length
         self._joints = [getattr(self.lib, f"opc_joint_{i}_control") for i in range(1, self.dof + 1)]
 

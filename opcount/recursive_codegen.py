@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import subprocess
 import tempfile
+import weakref
 from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import lru_cache
@@ -221,6 +222,8 @@ class RecursiveLibrary:
         self.ffi.cdef(done.stdout)
         self.lib = self.ffi.dlopen(str(library))
         self._workdir = workdir
+        if workdir is not None:  # removed with the object (or at exit), explicitly: no ResourceWarning
+            weakref.finalize(self, workdir.cleanup)
         self.dof = self.ffi.typeof("opc_arm_params").fields[0][1].type.length
         self._state = self.ffi.new("opc_joint_state[]", self.dof)
         self._tau = self.ffi.new("double[]", self.dof)
