@@ -65,6 +65,7 @@ from .arm import PlanarArm, check_dof
 from .counting import OpCount, count_ops, dag_count
 from .cprinter import ArmCPrinter
 from .errors import InvalidInputError
+from .export import probe_folder
 from .forms import FORM_NOTES, controller_counts, form_program
 from .newton_euler import ArmSymbols
 from .program import Program, Quantity
@@ -621,10 +622,7 @@ def check_output_folder(out: str | Path, force: bool = False) -> Path:
                     raise InvalidInputError(
                         f"{out} exists and is not empty (use --force to overwrite the generated files)")
             home = path
-        # os.access does not see read-only mounts: create (and drop) a file where we will write.
-        fd, probe = tempfile.mkstemp(dir=home, prefix=".opcount-", suffix=".probe")
-        os.close(fd)
-        os.unlink(probe)
+        probe_folder(home)
     except OSError as exc:
         raise InvalidInputError(f"cannot write into {out}: {exc.strerror or exc}") from None
     return path

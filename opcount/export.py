@@ -19,7 +19,7 @@ import pandas as pd
 from .errors import InvalidInputError
 
 __all__ = ["FORMATS", "format_cell", "to_markdown", "to_csv", "to_json", "write_atomic", "check_writable",
-           "check_distinct_outputs"]
+           "check_distinct_outputs", "probe_folder"]
 
 FORMATS = ("table", "markdown", "csv", "json")
 
@@ -103,10 +103,8 @@ def check_writable(path: str | Path) -> Path:
         raise InvalidInputError(f"cannot write {text[:80]}: {exc.strerror or exc}") from None
     if not os.access(parent, os.W_OK) or (path.exists() and not os.access(path, os.W_OK)):
         raise InvalidInputError(f"cannot write {given}: permission denied")
-    try:  # os.access does not see read-only mounts or /proc: create (and drop) a file to be sure
-        fd, probe = tempfile.mkstemp(dir=parent, prefix=_temp_prefix(path), suffix=".probe")
-        os.close(fd)
-        os.unlink(probe)
+    try:
+        probe_folder(parent)
     except OSError as exc:
         raise InvalidInputError(f"cannot write {given}: {exc.strerror or exc}") from None
     return path
@@ -140,13 +138,23 @@ def _temp_prefix(path: Path) -> str:
 
 def check_distinct_outputs(**paths) -> None:
     """Refuse two options naming the same file (the second write would replace the first);
-    `paths` maps option names to paths or None."""
-    seen: dict[str, str] = {}
+    `paths` maps option names to paths or None. Paths are resolved, so links and hard links count."""
+    seen: dict[str, str] = {}  # option name -> resolved path
     for option, path in paths.items():
         if path is None:
             continue
-        key = os.path.realpath(path)
+        real = os.path.realpath(path)
         name = "--" + option.replace("_", "-")
-        if key in seen:
-            raise InvalidInputError(f"{seen[key]} and {name} name the same file {path}")
-        seen[key] = name
+        for other, earlier in seen.items():
+            both = os.path.exists(real) and os.path.exists(earlier)
+            if real == earlier or (both and os.path.samefile(real, earlier)):
+                raise InvalidInputError(f"{other} and {name} name the same file {path}")
+        seen[name] = real
+
+
+def probe_folder(folder: str | Path) -> None:
+    """Create and drop a file in `folder`: os.access does not see read-only mounts or /proc.
+    Raises OSError."""
+    fd, probe = tempfile.mkstemp(dir=folder, prefix=".opcount-", suffix=".probe")
+    os.close(fd)
+    os.unlink(probe)

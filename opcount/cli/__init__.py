@@ -40,7 +40,7 @@ class _OneLineErrors(click.Group):
             click.echo(f"opcount: error: {exc}", err=True)
             sys.exit(2)
         except _ReaderGone:  # `opcount ... | head`: a reader that stopped early is not an error
-            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # no second EPIPE at exit
+            _silence_stdout()  # no second EPIPE at exit
             sys.exit(0)
         if not standalone_mode:
             return rv
@@ -55,12 +55,17 @@ class _OneLineErrors(click.Group):
             # Files opcount writes report their own errors (with a file name); a nameless
             # ENOSPC/EIO/EBADF is the terminal stream: stdout on a full disk or a dead device.
             if exc.filename is None and exc.errno in _STREAM_ERRNOS:
-                os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+                _silence_stdout()
                 raise _StdoutFailed(f"cannot write to standard output: {exc.strerror or exc}") from None
             raise
 
 
 _STREAM_ERRNOS = {errno.ENOSPC, errno.EIO, errno.EBADF, getattr(errno, "EDQUOT", errno.ENOSPC)}
+
+
+def _silence_stdout() -> None:
+    """Point fd 1 at /dev/null: the interpreter's last flush must not fail a second time."""
+    os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
 
 
 def _flush_stdout() -> None:
@@ -70,7 +75,7 @@ def _flush_stdout() -> None:
     except BrokenPipeError:
         raise _ReaderGone() from None
     except OSError as exc:
-        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        _silence_stdout()
         raise _StdoutFailed(f"cannot write to standard output: {exc.strerror or exc}") from None
 
 

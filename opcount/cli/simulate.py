@@ -3,12 +3,11 @@
 from __future__ import annotations
 
 import math
-import os
 
 import click
 
 from ..errors import InvalidInputError
-from ..export import check_writable
+from ..export import check_distinct_outputs, check_writable
 from ..figures import check_plot_path
 from .options import (
     arm_from_options,
@@ -57,21 +56,6 @@ def _positive_list(ctx, param, value):
     if bad:
         raise click.BadParameter(f"values must be positive, got {bad[0]:g}", param=param)
     return values
-
-
-def _check_distinct(**paths) -> None:
-    """Two outputs on one file would overwrite each other: refuse before any work (paths resolved,
-    so links and hard links count)."""
-    seen = {}
-    for opt, path in paths.items():
-        if path is None:
-            continue
-        real = os.path.realpath(path)
-        for other, earlier in seen.items():
-            both = os.path.exists(real) and os.path.exists(earlier)
-            if real == earlier or (both and os.path.samefile(real, earlier)):
-                raise click.UsageError(f"--{other} and --{opt} name the same file ({path}): give different files")
-        seen[opt] = real
 
 
 _writable = checked(check_writable)
@@ -136,7 +120,7 @@ def command(dof, masses, lengths, gravity, params, controllers, duration, accoun
     from .. import simulate as sim
     from ..trajectory import default_trajectory
 
-    _check_distinct(csv=csv_path, plot=plot_path, output=output)
+    check_distinct_outputs(csv=csv_path, plot=plot_path, output=output)
     arm = arm_from_options(dof, masses, lengths, gravity, params)
     n = arm.dof
     if csv_step < 0:
