@@ -1,10 +1,14 @@
 """Independent references for the tests: a Pinocchio model of the planar arm and a
-plain expression-tree operation counter. Neither uses opcount's own counting."""
+plain expression-tree operation counter (neither uses opcount's own counting), plus how
+the tests draw arms and compare against the references."""
 
 from __future__ import annotations
 
 import numpy as np
 import sympy as sp
+from hypothesis import strategies as st
+
+from opcount import PlanarArm
 
 
 def pinocchio_arm(masses, lengths, gravity):
@@ -55,3 +59,18 @@ def naive_count(expr):
         adds += da
         mults += dm
     return adds, mults
+
+
+def close(a, b, rel=1e-9):
+    """a equals the reference b to `rel` relative to b's largest entry (floor 1: absolute below 1)."""
+    scale = max(1.0, float(np.max(np.abs(b))))
+    return np.allclose(a, b, rtol=0, atol=rel * scale)
+
+
+def draw_arm_and_state(draw, n):
+    """A random n-link arm (0.1..20 kg, 0.1..3 m, g 0..20) and a state q, qd, qdd, from hypothesis's `draw`."""
+    masses = draw(st.lists(st.floats(0.1, 20.0), min_size=n, max_size=n))
+    lengths = draw(st.lists(st.floats(0.1, 3.0), min_size=n, max_size=n))
+    g = draw(st.floats(0.0, 20.0))
+    vec = lambda lim: draw(st.lists(st.floats(-lim, lim), min_size=n, max_size=n))  # noqa: E731
+    return PlanarArm(masses, lengths, g), vec(np.pi), vec(3.0), vec(5.0)

@@ -15,7 +15,7 @@ import pytest
 import sympy as sp
 from ccheck import c_operation_counts, driver_source, header_counts
 from click.testing import CliRunner
-from oracles import rnea
+from oracles import close, rnea
 
 from opcount import PlanarArm
 from opcount.cbuild import CompiledArm, CompilerNotFound, ControlInputs, Gains, load_folder, load_generated
@@ -56,11 +56,6 @@ def commanded(gains, x):
     g = {k: np.asarray(v, float) for k, v in vars(gains).items()}
     x = {k: np.asarray(v, float) for k, v in vars(x).items()}
     return x["qdd_des"] + g["kv"] * (x["qd_des"] - x["qd"]) + g["kp"] * (x["q_des"] - x["q"])
-
-
-def close(a, b, rel=1e-9):
-    scale = max(1.0, float(np.max(np.abs(b))))
-    return np.allclose(a, b, rtol=0, atol=rel * scale)
 
 
 # --- numbers: compiled C against Pinocchio -------------------------------------------------------

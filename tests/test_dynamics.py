@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from oracles import rnea
+from oracles import close, draw_arm_and_state, rnea
 
 from opcount import PlanarArm
 from opcount.evaluate import control_torques
@@ -12,18 +12,7 @@ from opcount.evaluate import control_torques
 
 @st.composite
 def arms_and_states(draw, min_dof=1, max_dof=12):
-    n = draw(st.integers(min_dof, max_dof))
-    pos = st.floats(0.1, 20.0)
-    masses = draw(st.lists(pos, min_size=n, max_size=n))
-    lengths = draw(st.lists(st.floats(0.1, 3.0), min_size=n, max_size=n))
-    g = draw(st.floats(0.0, 20.0))
-    vec = lambda lim: draw(st.lists(st.floats(-lim, lim), min_size=n, max_size=n))  # noqa: E731
-    return PlanarArm(masses, lengths, g), vec(np.pi), vec(3.0), vec(5.0)
-
-
-def close(a, b, rel=1e-9):
-    scale = max(1.0, float(np.max(np.abs(b))))
-    return np.allclose(a, b, rtol=0, atol=rel * scale)
+    return draw_arm_and_state(draw, draw(st.integers(min_dof, max_dof)))
 
 
 @settings(max_examples=60, deadline=None)

@@ -6,7 +6,7 @@ import pinocchio as pin
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from oracles import pinocchio_arm
+from oracles import close, pinocchio_arm
 from scipy.integrate import solve_ivp
 
 from opcount import PlanarArm, default_arm
@@ -28,30 +28,25 @@ def aba(arm, q, qd, tau):
     return np.array(pin.aba(model, data, np.asarray(q, float), np.asarray(qd, float), np.asarray(tau, float)))
 
 
-def close(a, b, rel=1e-8):
-    scale = max(1.0, float(np.max(np.abs(b))))
-    return np.allclose(a, b, rtol=0, atol=rel * scale)
-
-
 @settings(max_examples=60, deadline=None)
 @given(arms_states_torques())
 def test_c_plant_matches_pinocchio_aba(case):
     arm, q, qd, tau = case
-    assert close(make_plant(arm, "c").accel(q, qd, tau), aba(arm, q, qd, tau))
+    assert close(make_plant(arm, "c").accel(q, qd, tau), aba(arm, q, qd, tau), rel=1e-8)
 
 
 @settings(max_examples=25, deadline=None)
 @given(arms_states_torques(max_dof=6))
 def test_python_plant_matches_pinocchio_aba(case):
     arm, q, qd, tau = case
-    assert close(make_plant(arm, "python").accel(q, qd, tau), aba(arm, q, qd, tau))
+    assert close(make_plant(arm, "python").accel(q, qd, tau), aba(arm, q, qd, tau), rel=1e-8)
 
 
 def test_python_plant_large_n_uses_numpy_solve():
     rng = np.random.default_rng(3)
     arm = PlanarArm(rng.uniform(1, 5, 12), rng.uniform(0.5, 2, 12), 9.81)
     q, qd, tau = rng.normal(size=12), rng.normal(size=12), rng.normal(size=12)
-    assert close(make_plant(arm, "python").accel(q, qd, tau), aba(arm, q, qd, tau))
+    assert close(make_plant(arm, "python").accel(q, qd, tau), aba(arm, q, qd, tau), rel=1e-8)
 
 
 def _integrate(plant, x0, tau, h, steps):

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from oracles import rnea
+from oracles import close, draw_arm_and_state, rnea
 
 from opcount import PlanarArm
 from opcount import recursive as rec
@@ -98,25 +98,11 @@ def test_messages_of_a_four_link_chain():
     assert [names(s.sends) for s in scheme.forward[:-1]] == fwd[1:]
 
 
-def _arm_state(draw, n):
-    pos = st.floats(0.1, 20.0)
-    masses = draw(st.lists(pos, min_size=n, max_size=n))
-    lengths = draw(st.lists(st.floats(0.1, 3.0), min_size=n, max_size=n))
-    g = draw(st.floats(0.0, 20.0))
-    vec = lambda lim: draw(st.lists(st.floats(-lim, lim), min_size=n, max_size=n))  # noqa: E731
-    return PlanarArm(masses, lengths, g), vec(np.pi), vec(3.0), vec(5.0)
-
-
-def close(a, b, tol=1e-9):
-    scale = max(1.0, float(np.max(np.abs(b))))
-    return np.allclose(a, b, rtol=0, atol=tol * scale)
-
-
 @settings(max_examples=60, deadline=None)
 @given(st.data())
 def test_chain_of_isolated_controllers_matches_rnea(data):
     n = data.draw(st.integers(1, 12))
-    arm, q, qd, qdd = _arm_state(data.draw, n)
+    arm, q, qd, qdd = draw_arm_and_state(data.draw, n)
     expected = rnea(arm.masses, arm.lengths, arm.gravity, q, qd, qdd)
     assert close(rec.run_recursive(arm, q, qd, qdd), expected)
     assert close(inverse_dynamics(arm, q, qd, qdd, form="recursive"), expected)
@@ -126,7 +112,7 @@ def test_chain_of_isolated_controllers_matches_rnea(data):
 @given(st.data())
 def test_recursive_control_law_is_rnea_of_the_commanded_acceleration(data):
     n = data.draw(st.integers(1, 12))
-    arm, q, qd, qdd_des = _arm_state(data.draw, n)
+    arm, q, qd, qdd_des = draw_arm_and_state(data.draw, n)
     vec = lambda lo, hi: np.array(data.draw(st.lists(st.floats(lo, hi), min_size=n, max_size=n)))  # noqa: E731
     q_des, qd_des, kp, kv = vec(-3, 3), vec(-3, 3), vec(0, 100), vec(0, 20)
     u = np.array(qdd_des) + kv * (qd_des - np.array(qd)) + kp * (q_des - np.array(q))
