@@ -42,6 +42,7 @@ from .errors import InvalidInputError
 from .sweep import QUANTITIES, SweepResult
 
 __all__ = [
+    "check_enough_points",
     "ModelFit",
     "FitComparison",
     "fit_polynomial",
@@ -183,6 +184,15 @@ def _r2(y: np.ndarray, pred: np.ndarray) -> float:
     return float("nan") if ss_tot == 0 else 1.0 - ss_res / ss_tot
 
 
+def check_enough_points(count: int, degree: int) -> None:
+    """A degree-`degree` polynomial needs at least degree + 1 distinct N; callers check before sweeping."""
+    if count < degree + 1:
+        raise InvalidInputError(
+            f"a degree-{degree} polynomial has {degree + 1} coefficients; {count} "
+            f"{'point' if count == 1 else 'points'} cannot fix them (lower the degree or give more N)"
+        )
+
+
 def fit_polynomial(dofs: Sequence[int], values: Sequence[Real], degree: int = DEFAULT_DEGREE,
                    quantity: str = "n_arith") -> ModelFit:
     """Least-squares polynomial of `degree` in N (``numpy.polynomial.Polynomial.fit``).
@@ -195,11 +205,7 @@ def fit_polynomial(dofs: Sequence[int], values: Sequence[Real], degree: int = DE
     if isinstance(degree, bool) or not isinstance(degree, int) or degree < 0:
         raise InvalidInputError(f"polynomial degree must be a whole number >= 0, got {degree!r}")
     dofs, n, y = _as_arrays(dofs, values)
-    if len(dofs) < degree + 1:
-        raise InvalidInputError(
-            f"a degree-{degree} polynomial has {degree + 1} coefficients; {len(dofs)} "
-            f"{'point' if len(dofs) == 1 else 'points'} cannot fix them"
-        )
+    check_enough_points(len(dofs), degree)
     # Polynomial.fit works in a scaled domain (well conditioned); convert() maps back to powers of N.
     poly = Polynomial.fit(n, y, degree).convert()
     coef = np.pad(poly.coef, (0, degree + 1 - len(poly.coef)))

@@ -79,10 +79,10 @@ def check_holdout(fit_dofs, holdout, degree: int | None = None) -> None:
     if overlap := sorted(set(fit_dofs) & set(holdout)):
         raise click.BadParameter(f"N {', '.join(map(str, overlap))} both fitted and held out",
                                  param_hint="'--holdout'")
-    n = len(set(fit_dofs))
-    if degree is not None and n < degree + 1:
-        raise click.UsageError(f"a degree-{degree} polynomial has {degree + 1} coefficients; {n} "
-                               f"{'N' if n == 1 else 'values of N'} cannot fix them (lower --degree or widen --dof)")
+    if degree is not None:
+        from ..costfit import check_enough_points
+
+        check_enough_points(len(set(fit_dofs)), degree)
 
 
 def fit_all(result: SweepResult, fit_dofs, holdout, degree, quantity) -> list[FitComparison]:
