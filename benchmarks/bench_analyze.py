@@ -13,8 +13,8 @@ import time
 import tracemalloc
 
 from opcount import FORMS, analyze
-from opcount.evaluate import compile_program
-from opcount.newton_euler import derive_program
+from opcount.dynamics.evaluate import compile_program
+from opcount.dynamics.newton_euler import derive_program
 
 
 def measure(dof: int, form: str) -> tuple[float, float]:

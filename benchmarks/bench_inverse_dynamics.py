@@ -32,8 +32,8 @@ from pathlib import Path
 import numpy as np
 
 from opcount import PlanarArm
-from opcount.cbuild import find_compiler, load_generated
-from opcount.codegen import generate, write_generated
+from opcount.codegen.build import find_compiler, load_generated
+from opcount.codegen.perjoint import generate, write_generated
 
 DOFS = (3, 6, 12, 24, 48)
 

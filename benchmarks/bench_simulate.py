@@ -11,7 +11,7 @@ Prints, for the planar N-R arm (default: the paper's 3R):
    a. in C, many steps per call: `opc_plant_rk4` vs `mujoco.rollout` (MuJoCo's C loop);
    b. one step per Python call: our integrator vs `mujoco.mj_step`;
    c. closed loop at 1 kHz control (10 plant steps per period) with the generated distributed
-      controller: `opcount.simulate` vs a Python loop of the same controller + 10 `mj_step`.
+      controller: `opcount.simulation.simulate` vs a Python loop of the same controller + 10 `mj_step`.
    Each ratio is ours / MuJoCo's steps per second (> 1: ours is faster).
 3. The 10 s, 1 kHz run of all four controllers: wall time per controller and in total.
 
@@ -27,9 +27,9 @@ import time
 import numpy as np
 
 from opcount import default_arm
-from opcount.controllers import make_controller
-from opcount.plant import make_plant
-from opcount.simulate import Timing, default_scenario, simulate
+from opcount.simulation.controllers import make_controller
+from opcount.simulation.plant import make_plant
+from opcount.simulation.simulate import Timing, default_scenario, simulate
 
 TIP_INERTIA = 1e-12
 

@@ -23,9 +23,9 @@ from pathlib import Path
 
 import numpy as np
 
-from opcount.costfit import fit_sweep
-from opcount.forms import FORMS
-from opcount.sweep import sweep
+from opcount.analysis.costfit import fit_sweep
+from opcount.analysis.sweep import sweep
+from opcount.counting.forms import FORMS
 
 # The paper's Eq. 3, quoted for comparison only (never an input to opcount's code).
 EQ3 = {4: 35.583, 3: 370.5, 2: 1676.9, 1: 3424, 0: 2605}

@@ -11,13 +11,13 @@ Python API (the CLI is a thin layer over it)::
     >>> tau = arm.inverse_dynamics([0.1, 0.2, 0.3], [0, 0, 0], [0, 0, 0])
 """
 
-from .analysis import AnalysisResult, analyze
-from .arm import MAX_DOF, PlanarArm, default_arm, load_params
-from .counting import OpCount
+from .analysis.analyze import AnalysisResult, analyze
+from .analysis.sweep import SweepResult, parse_dof_range, sweep
+from .counting.forms import FORMS
+from .counting.ops import OpCount
+from .dynamics.newton_euler import derive_program
 from .errors import InvalidInputError, OpcountError
-from .forms import FORMS
-from .newton_euler import derive_program
-from .sweep import SweepResult, parse_dof_range, sweep
+from .model.arm import MAX_DOF, PlanarArm, default_arm, load_params
 
 __all__ = [
     "AnalysisResult",
@@ -46,9 +46,9 @@ _COSTFIT = ("FitComparison", "ModelFit", "fit_models", "fit_sweep")
 def __getattr__(name: str):
     # opcount.costfit needs scipy (about a second to import): load it on first use only.
     if name in _COSTFIT:
-        from . import costfit
+        from .analysis import costfit as costfit
 
         return getattr(costfit, name)
     raise AttributeError(f"module 'opcount' has no attribute {name!r}")
 
-__version__ = "0.1.0"
+from .version import __version__  # noqa: E402

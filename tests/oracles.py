@@ -36,7 +36,7 @@ def rnea(masses, lengths, gravity, q, qd, qdd):
 
 def naive_count(expr):
     """(adds, mults) of a SymPy tree by the paper's rules, written independently of
-    opcount.counting: n-ary + is n-1 additions, n-ary * is n-1 multiplications (a -1
+    opcount.counting.ops: n-ary + is n-1 additions, n-ary * is n-1 multiplications (a -1
     factor is a free unary minus), x**2 one multiplication."""
     if expr.is_Symbol or expr.is_Number:
         return 0, 0

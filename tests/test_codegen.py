@@ -18,14 +18,22 @@ from click.testing import CliRunner
 from oracles import close, rnea
 
 from opcount import PlanarArm
-from opcount.cbuild import CompiledArm, CompilerNotFound, ControlInputs, Gains, load_folder, load_generated
 from opcount.cli import cli
-from opcount.codegen import MARKER, _is_ours, bake_program, check_output_folder, fold_scaled, generate, write_generated
-from opcount.counting import OpCount, dag_count
-from opcount.cprinter import ArmCPrinter, c_double
+from opcount.codegen.build import CompiledArm, CompilerNotFound, ControlInputs, Gains, load_folder, load_generated
+from opcount.codegen.perjoint import (
+    MARKER,
+    _is_ours,
+    bake_program,
+    check_output_folder,
+    fold_scaled,
+    generate,
+    write_generated,
+)
+from opcount.codegen.printer import ArmCPrinter, c_double
+from opcount.codegen.recursive import generate_recursive
+from opcount.counting.forms import controller_counts, form_program
+from opcount.counting.ops import OpCount, dag_count
 from opcount.errors import InvalidInputError, OpcountError
-from opcount.forms import controller_counts, form_program
-from opcount.recursive_codegen import generate_recursive
 
 pytestmark = pytest.mark.skipif(shutil.which("cc") is None, reason="needs a C compiler")
 
@@ -585,7 +593,7 @@ def test_generate_api_bad_arguments(monkeypatch, kwargs, message):
     def too_late(*args, **kw):
         raise AssertionError("derived before checking the arguments")
 
-    monkeypatch.setattr("opcount.codegen.form_program", too_late)
+    monkeypatch.setattr("opcount.codegen.perjoint.form_program", too_late)
     with pytest.raises(InvalidInputError, match=message):
         generate(**{"dof": 3, **kwargs})
 
@@ -613,7 +621,7 @@ def test_cli_checks_the_folder_before_generating(tmp_path, monkeypatch, form):
         raise AssertionError("generated before checking --out")
 
     monkeypatch.setattr("opcount.cli.generate.generate", too_early)
-    monkeypatch.setattr("opcount.recursive_codegen.generate_recursive", too_early)
+    monkeypatch.setattr("opcount.codegen.recursive.generate_recursive", too_early)
     (tmp_path / "full").mkdir()
     (tmp_path / "full" / "notes.txt").write_text("mine")
     (tmp_path / "file").write_text("mine")

@@ -28,7 +28,7 @@ from hypothesis import strategies as st
 from oracles import rnea
 
 from opcount import PlanarArm
-from opcount.communication import build_plan, communication_plan, form_segments, run_plan
+from opcount.distributed.communication import build_plan, communication_plan, form_segments, run_plan
 from opcount.errors import InvalidInputError, OpcountError
 from opcount.export import to_json
 

@@ -1,4 +1,4 @@
-"""`opcount.costfit` and `opcount fit`: fits, the exact-interpolation flag, held-out judgement."""
+"""`opcount.analysis.costfit` and `opcount fit`: fits, the exact-interpolation flag, held-out judgement."""
 
 import json
 import math
@@ -9,8 +9,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from opcount.cli import sweep as cli_sweep
-from opcount.costfit import (
+from opcount.analysis.costfit import (
     DEFAULT_DEGREE,
     fit_exponential,
     fit_models,
@@ -18,8 +17,9 @@ from opcount.costfit import (
     fit_sweep,
     format_polynomial,
 )
+from opcount.analysis.sweep import sweep
+from opcount.cli import sweep as cli_sweep
 from opcount.errors import InvalidInputError
-from opcount.sweep import sweep
 
 EQ3 = (2605, 3424, 1676.9, 370.5, 35.583)  # the paper's Eq. 3, ascending powers
 

@@ -5,8 +5,8 @@ import sympy as sp
 from oracles import naive_count
 
 from opcount import analyze
-from opcount.counting import count_ops, occurrences, tree_counts
-from opcount.newton_euler import derive_program
+from opcount.counting.ops import count_ops, occurrences, tree_counts
+from opcount.dynamics.newton_euler import derive_program
 
 
 @pytest.mark.parametrize("dof", [1, 2, 3, 4])

@@ -7,7 +7,7 @@ from hypothesis import strategies as st
 from oracles import close, draw_arm_and_state, rnea
 
 from opcount import PlanarArm
-from opcount.evaluate import control_torques
+from opcount.dynamics.evaluate import control_torques
 
 
 @st.composite

@@ -11,12 +11,12 @@ from click.testing import CliRunner
 from oracles import rnea
 
 from opcount import PlanarArm, analyze
+from opcount.analysis.comparison import compare_forms
 from opcount.cli import cli
-from opcount.comparison import compare_forms
-from opcount.evaluate import compile_program
-from opcount.newton_euler import derive_program
-from opcount.program import Program
-from opcount.terms import repeated_terms
+from opcount.counting.terms import repeated_terms
+from opcount.dynamics.evaluate import compile_program
+from opcount.dynamics.newton_euler import derive_program
+from opcount.dynamics.program import Program
 
 
 def test_table3_terms_and_counts_from_the_report():

@@ -30,7 +30,7 @@ from hypothesis import strategies as st
 
 from opcount import PlanarArm
 from opcount.cli import cli
-from opcount.evaluate import mass_matrix
+from opcount.dynamics.evaluate import mass_matrix
 
 # ---------------------------------------------------------------------------------------------
 # 1. Lagrangian reference

@@ -14,12 +14,12 @@ from hypothesis import strategies as st
 from oracles import rnea
 
 from opcount import PlanarArm
-from opcount.communication import run_plan
+from opcount.distributed.communication import run_plan
+from opcount.distributed.loadbalance import balance, period_bound
+from opcount.distributed.timing import TimingModel, time_form
+from opcount.dynamics.newton_euler import derive_program
 from opcount.errors import InvalidInputError
 from opcount.export import to_json
-from opcount.loadbalance import balance, period_bound
-from opcount.newton_euler import derive_program
-from opcount.timing import TimingModel, time_form
 
 models = st.builds(TimingModel, st.sampled_from([1, 2]), st.sampled_from([0, 1, 7, 40, 100, 500]),
                    st.sampled_from([0, 2]))
@@ -121,7 +121,7 @@ def test_report_and_errors():
 def test_balanced_schedule_does_not_depend_on_hash_seed_or_clock():
     # The MILP stops on a node count, and its rows are built in a fixed order: the same question
     # gives the same schedule in every process (sympy symbols hash differently per PYTHONHASHSEED).
-    code = ("from opcount.loadbalance import balance; from opcount.timing import TimingModel; "
+    code = ("from opcount.distributed.loadbalance import balance; from opcount.distributed.timing import TimingModel; "
             "b = balance(3, TimingModel(hop_latency=5), objective='period', exact=True); "
             "print(b.strategy, b.timing.latency, b.timing.period, b.assignment)")
     outs = {subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,

@@ -3,7 +3,7 @@
 import pytest
 
 from opcount import analyze
-from opcount.analysis import AnalysisResult
+from opcount.analysis.analyze import AnalysisResult
 
 
 def rows(result: AnalysisResult):

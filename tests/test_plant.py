@@ -10,7 +10,7 @@ from oracles import close, pinocchio_arm
 from scipy.integrate import solve_ivp
 
 from opcount import PlanarArm, default_arm
-from opcount.plant import make_plant
+from opcount.simulation.plant import make_plant
 
 
 @st.composite
@@ -105,7 +105,7 @@ def test_c_and_python_plants_agree():
 
 def test_mass_matrix_check_is_relative_to_each_joint():
     from opcount.errors import InvalidInputError
-    from opcount.plant import check_mass_matrix
+    from opcount.simulation.plant import check_mass_matrix
 
     check_mass_matrix(default_arm(3), [0.0] * 3)
     check_mass_matrix(PlanarArm([1e150, 1, 1], [5, 6, 5], 9.81), [0.0] * 3)  # joint 1 only: a scaling

@@ -1,15 +1,15 @@
-"""`opcount.plots`: labelled figures with legends, valid PNG and SVG files written atomically."""
+"""`opcount.plots.sweep`: labelled figures with legends, valid PNG and SVG files written atomically."""
 
 import xml.etree.ElementTree as ET
 
 import pytest
 from click.testing import CliRunner
 
+from opcount.analysis.costfit import fit_sweep
+from opcount.analysis.sweep import sweep
 from opcount.cli import cli
-from opcount.costfit import fit_sweep
 from opcount.errors import InvalidInputError
-from opcount.plots import check_plot_path, figure_counts, figure_eta, save_figure
-from opcount.sweep import sweep
+from opcount.plots.sweep import check_plot_path, figure_counts, figure_eta, save_figure
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 

@@ -9,12 +9,12 @@ from hypothesis import strategies as st
 from oracles import close, draw_arm_and_state, rnea
 
 from opcount import PlanarArm
-from opcount import recursive as rec
-from opcount.analysis import analyze
-from opcount.counting import OpCount
+from opcount.analysis.analyze import analyze
+from opcount.counting import recursive as rec
+from opcount.counting.forms import FORMS, controller_counts
+from opcount.counting.ops import OpCount
+from opcount.dynamics.evaluate import inverse_dynamics
 from opcount.errors import OpcountError
-from opcount.evaluate import inverse_dynamics
-from opcount.forms import FORMS, controller_counts
 
 # Hand count of one interior link i (1 < i < N), from the recursion, paper's conventions:
 #   omega_i = omega_{i-1} + qd_i                       1 add

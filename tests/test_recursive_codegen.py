@@ -15,11 +15,11 @@ from click.testing import CliRunner
 from oracles import rnea
 
 from opcount import PlanarArm
-from opcount.cbuild import STRICT_FLAGS
 from opcount.cli import cli
-from opcount.codegen import write_generated
+from opcount.codegen.build import STRICT_FLAGS
+from opcount.codegen.perjoint import write_generated
+from opcount.codegen.recursive import generate_recursive, load_recursive
 from opcount.errors import InvalidInputError
-from opcount.recursive_codegen import generate_recursive, load_recursive
 
 pytestmark = pytest.mark.skipif(shutil.which("gcc") is None and shutil.which("cc") is None,
                                 reason="needs a C compiler")
@@ -159,7 +159,7 @@ def test_generate_cli(tmp_path, monkeypatch):
 def test_generation_builds_each_symbol_vector_a_bounded_number_of_times(monkeypatch):
     # The printer and the trig lookup used to rebuild every N-long symbol vector for each of the
     # 2N steps (and inside loops over joints): cubic in N, 33 s at N = 100. Now once per N.
-    from opcount.newton_euler import ArmSymbols
+    from opcount.dynamics.newton_euler import ArmSymbols
 
     calls = []
     vec = ArmSymbols._vec
@@ -173,7 +173,7 @@ def test_generation_builds_each_symbol_vector_a_bounded_number_of_times(monkeypa
 
 
 def test_simulated_recursive_delay_is_the_timing_models_latency():
-    from opcount import simulate as sim
+    from opcount.simulation import simulate as sim
 
     arm = PlanarArm([10.0] * 3, [5.0, 6.0, 5.0], 9.81)
     scenario = sim.default_scenario(arm, duration=0.5)
@@ -210,6 +210,6 @@ def test_generate_recursive_bad_arguments(monkeypatch, kwargs, message):
     def too_late(*args, **kw):
         raise AssertionError("derived before checking the arguments")
 
-    monkeypatch.setattr("opcount.recursive_codegen.recursive_scheme", too_late)
+    monkeypatch.setattr("opcount.codegen.recursive.recursive_scheme", too_late)
     with pytest.raises(InvalidInputError, match=message):
         generate_recursive(**{"dof": 3, **kwargs})

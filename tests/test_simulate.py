@@ -1,6 +1,7 @@
 """Closed-loop simulation: Eq. 5 in the limit, discrete-time effects (Eqs. 7-8), the baselines,
 the CLI. Expectations come from the analytic error of Eq. 5 and from physics, not from runs."""
 
+import importlib
 import io
 import json
 import math
@@ -12,11 +13,11 @@ from click.testing import CliRunner
 
 from opcount import PlanarArm, default_arm
 from opcount.cli import cli
-from opcount.controllers import controller_cost, python_law
+from opcount.counting.forms import controller_counts
 from opcount.errors import InvalidInputError
-from opcount.forms import controller_counts
-from opcount.simulate import Timing, critically_damped_error, default_scenario, simulate, sweep_time_per_unit
-from opcount.trajectory import default_trajectory
+from opcount.simulation.controllers import controller_cost, python_law
+from opcount.simulation.simulate import Timing, critically_damped_error, default_scenario, simulate, sweep_time_per_unit
+from opcount.simulation.trajectory import default_trajectory
 
 
 def random_arm(seed, n=6):
@@ -183,7 +184,7 @@ def test_python_fallback_matches_c():
 
 
 def test_python_law_joint_matches_compiled_generated_code():
-    from opcount.controllers import c_law
+    from opcount.simulation.controllers import c_law
 
     arm = random_arm(5, 4)
     rng = np.random.default_rng(0)
@@ -197,7 +198,8 @@ def test_python_law_joint_matches_compiled_generated_code():
 
 
 def test_no_compiler_falls_back_and_says_so(monkeypatch):
-    from opcount import controllers, plant
+    from opcount.simulation import controllers as controllers
+    from opcount.simulation import plant as plant
 
     monkeypatch.setenv("CC", "/nonexistent/cc")
     plant._c_library.cache_clear()
@@ -317,7 +319,7 @@ def test_defaults_are_documented_values():
 
 def _no_work(monkeypatch):
     """Make compiling the plant or running a controller fail the test: a guard must come first."""
-    from opcount import simulate as sim
+    from opcount.simulation import simulate as sim
 
     def refuse(*args, **kwargs):
         raise AssertionError("work started before the input was checked")
@@ -353,7 +355,7 @@ def test_cli_too_much_work_is_refused_before_any_work(monkeypatch, args, words):
 
 
 def test_work_limits_are_exact_and_admit_the_documented_runs():
-    from opcount.simulate import MAX_SAMPLES, _check_all, check_work, max_plant_steps
+    from opcount.simulation.simulate import MAX_SAMPLES, _check_all, check_work, max_plant_steps
 
     s = default_scenario(duration=1.0)
     check_work("pid", s, 1.0 / MAX_SAMPLES, 1e-4, 1e-4)  # exactly the limit
@@ -505,7 +507,8 @@ def test_cli_two_outputs_on_one_file_refused(tmp_path, monkeypatch, args):
 @pytest.fixture
 def fresh_builds(monkeypatch):
     """The plant and the controllers built anew (their in-process caches emptied before and after)."""
-    from opcount import controllers, plant
+    from opcount.simulation import controllers as controllers
+    from opcount.simulation import plant as plant
 
     for f in (plant._c_library, controllers._compiled):
         f.cache_clear()
@@ -517,7 +520,7 @@ def fresh_builds(monkeypatch):
 
 @pytest.mark.parametrize("cache", ["file", "/proc/opcount-x"])
 def test_unusable_cache_folder_one_line_or_python_fallback(tmp_path, fresh_builds, cache):
-    from opcount import simulate as sim
+    from opcount.simulation import simulate as sim
 
     cache = tmp_path / "file" if cache == "file" else cache
     (tmp_path / "file").write_text("")
@@ -533,9 +536,9 @@ def test_unusable_cache_folder_one_line_or_python_fallback(tmp_path, fresh_build
 
 
 def test_compiler_that_writes_no_library_is_a_build_error(tmp_path, fresh_builds):
-    from opcount.cbuild import BuildError, compile_folder
-    from opcount.codegen import generate, write_generated
-    from opcount.plant import compile_shared
+    from opcount.codegen.build import BuildError, compile_folder
+    from opcount.codegen.perjoint import generate, write_generated
+    from opcount.simulation.plant import compile_shared
 
     fresh_builds.setenv("OPCOUNT_CACHE", str(tmp_path / "cache"))
     fresh_builds.setenv("CC", "gcc -fsyntax-only")
@@ -550,8 +553,8 @@ def test_compiler_that_writes_no_library_is_a_build_error(tmp_path, fresh_builds
 
 
 def _joint_control_bad():
-    from opcount.cbuild import ControlInputs, Gains
-    from opcount.controllers import _compiled
+    from opcount.codegen.build import ControlInputs, Gains
+    from opcount.simulation.controllers import _compiled
 
     x = ControlInputs(*[[0.0] * 3] * 5)
     _compiled(3, "cse").joint_control("1", default_arm(3), Gains([1.0] * 3, [1.0] * 3), x)
@@ -574,9 +577,9 @@ def _joint_control_bad():
     (lambda: default_scenario(duration="long"), "duration"),
     (lambda: default_scenario(pid_gains=1), "pid gains: need \\(kp, kv, ki\\)"),
     (lambda: default_scenario(kp=None), "kp"),
-    (lambda: __import__("opcount.cbuild").cbuild.Gains([-1, 1, 1], [1, 1, 1]), "kp must be finite and >= 0"),
-    (lambda: __import__("opcount.cbuild").cbuild.Gains([1, 1, 1], [1, float("inf"), 1]), "kv must be finite"),
-    (lambda: __import__("opcount.cbuild").cbuild.Gains(1, 1), "sequence of numbers"),
+    (lambda: importlib.import_module("opcount.codegen.build").Gains([-1, 1, 1], [1, 1, 1]), "kp must be finite and >= 0"),
+    (lambda: importlib.import_module("opcount.codegen.build").Gains([1, 1, 1], [1, float("inf"), 1]), "kv must be finite"),
+    (lambda: importlib.import_module("opcount.codegen.build").Gains(1, 1), "sequence of numbers"),
     (_joint_control_bad, "joint must be 1..3, got '1'"),
 ])
 def test_api_bad_arguments_raise_invalid_input(call, message):
@@ -592,9 +595,9 @@ def test_api_timing_values_are_checked_numbers():
 
 
 def test_load_folder_of_the_recursive_form(tmp_path):
-    from opcount.cbuild import load_folder
-    from opcount.controllers import _compiled
-    from opcount.recursive_codegen import RecursiveLibrary
+    from opcount.codegen.build import load_folder
+    from opcount.codegen.recursive import RecursiveLibrary
+    from opcount.simulation.controllers import _compiled
 
     res = CliRunner().invoke(cli, ["generate", "--dof", "2", "--form", "recursive", "--out", str(tmp_path / "r")])
     assert res.exit_code == 0, res.output
@@ -602,7 +605,7 @@ def test_load_folder_of_the_recursive_form(tmp_path):
     assert isinstance(lib, RecursiveLibrary) and lib.dof == 2
     arm, kp, kv = PlanarArm([2.0, 3.0], [1.0, 0.5], 9.81), [100.0, 50.0], [20.0, 10.0]
     x = [0.1, -0.2], [0.3, 0.1], [0.0, 0.1], [0.2, 0.0], [1.0, -1.0]
-    from opcount.cbuild import ControlInputs, Gains
+    from opcount.codegen.build import ControlInputs, Gains
 
     expected = _compiled(2, "cse").central_control(arm, Gains(kp, kv), ControlInputs(*x))
     assert np.allclose(lib.torques(arm, kp, kv, *x), expected, rtol=1e-12, atol=1e-9)

@@ -1,4 +1,4 @@
-"""`opcount.sweep` and `opcount sweep`: ranges, the paper's Table 2, agreement with `analyze`."""
+"""`opcount.analysis.sweep` and `opcount sweep`: ranges, the paper's Table 2, agreement with `analyze`."""
 
 import json
 
@@ -9,10 +9,10 @@ from hypothesis import strategies as st
 from oracles import naive_count
 
 from opcount import MAX_DOF, analyze
+from opcount.analysis.sweep import SWEEP_COLUMNS, format_dofs, parse_dof_range, sweep
+from opcount.counting.forms import FORMS
+from opcount.dynamics.newton_euler import derive_program
 from opcount.errors import InvalidInputError
-from opcount.forms import FORMS
-from opcount.newton_euler import derive_program
-from opcount.sweep import SWEEP_COLUMNS, format_dofs, parse_dof_range, sweep
 
 TABLE2 = {2: 0.64, 3: 0.66, 4: 0.69, 5: 0.72, 6: 0.75}  # the paper's Table 2
 

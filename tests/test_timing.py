@@ -24,9 +24,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from opcount.communication import communication_plan
+from opcount.distributed.communication import communication_plan
+from opcount.distributed.timing import TimingModel, compare_timing, task_graph, time_form, time_plan, timing_sweep
 from opcount.errors import InvalidInputError
-from opcount.timing import TimingModel, compare_timing, task_graph, time_form, time_plan, timing_sweep
 
 FORMS = ("tree", "paper", "paper-terms", "cse", "central", "recursive")
 
@@ -96,7 +96,7 @@ def test_critical_path_is_the_brute_force_longest_path(dof, form, topology, mode
 @settings(max_examples=10, deadline=None)
 @given(model=models, topology=st.sampled_from(["chain", "bus"]), objective=st.sampled_from(["period", "latency"]))
 def test_balanced_critical_path_is_the_brute_force_longest_path(model, topology, objective):
-    from opcount.loadbalance import balance
+    from opcount.distributed.loadbalance import balance
 
     result = balance(3, model, topology, objective=objective, exact=False).timing
     assert result.latency == brute_force_longest(result.graph)[0] == check_schedule(result.graph)

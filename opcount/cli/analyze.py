@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import click
 
-from ..analysis import analyze
-from ..terms import repeated_terms
+from ..analysis.analyze import analyze
+from ..counting.terms import repeated_terms
 from .options import arm_from_options, arm_options, cost_options, dof_option, form_option, output_options
 from .render import emit
 

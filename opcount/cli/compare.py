@@ -4,12 +4,12 @@ from __future__ import annotations
 
 import click
 
-from ..analysis import check_cost_weight
-from ..comparison import compare_forms
+from ..analysis.analyze import check_cost_weight
+from ..analysis.comparison import compare_forms
+from ..counting.forms import FORMS
 from ..errors import InvalidInputError
 from ..export import check_distinct_outputs
-from ..figures import check_plot_path
-from ..forms import FORMS
+from ..plots.figure import check_plot_path
 from .options import checked, cost_options, dof_option, output_options
 from .render import emit, track
 
@@ -64,7 +64,7 @@ def _seconds(param, value):
 def _timing(dof, forms, add_cost, mul_cost, control_law, time_per_unit, hop_latency, per_scalar, topology,
             plot, fmt, output):
     """Latency and period per form (plus the load-balanced schedules); optionally the sweep figure."""
-    from ..timing import TimingModel, compare_timing, time_form, timing_sweep
+    from ..distributed.timing import TimingModel, compare_timing, time_form, timing_sweep
 
     model = TimingModel(1 if time_per_unit is None else time_per_unit, hop_latency or 0, per_scalar or 0,
                         add_cost, mul_cost)
@@ -87,7 +87,7 @@ def _timing(dof, forms, add_cost, mul_cost, control_law, time_per_unit, hop_late
         grid = [top * k / 10 for k in range(11)]
         sweep = timing_sweep(dof, grid, model, topology, forms, control_law, balance=True,
                              progress=lambda xs: track(xs, len(xs), "hop latencies"))
-        from ..timingplot import save_timing_figure, timing_figure
+        from ..plots.timing import save_timing_figure, timing_figure
 
         save_timing_figure(timing_figure(sweep, f"{dof}R arm, {topology}, {model.time_per_unit} s per cost unit"),
                            plot)

@@ -5,8 +5,8 @@ from __future__ import annotations
 import click
 import sympy as sp
 
+from ..counting.forms import FORM_NOTES, form_program
 from ..errors import InvalidInputError
-from ..forms import FORM_NOTES, form_program
 from .options import dof_option
 from .render import note
 

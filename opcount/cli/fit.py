@@ -5,8 +5,8 @@ from __future__ import annotations
 import click
 import pandas as pd
 
+from ..analysis.sweep import check_forms, format_dofs
 from ..export import check_distinct_outputs
-from ..sweep import check_forms, format_dofs
 from .options import cost_options, output_options
 from .render import emit
 from .sweep import (

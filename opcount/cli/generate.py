@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import click
 
-from ..codegen import GENERATED_FORMS, NOT_GENERATED, check_output_folder, generate, write_generated
+from ..codegen.perjoint import GENERATED_FORMS, NOT_GENERATED, check_output_folder, generate, write_generated
 from .options import arm_from_options, arm_options, cost_options, dof_option
 from .render import emit, note, track
 
@@ -66,7 +66,7 @@ def command(dof, out, form, masses, lengths, gravity, params, bake_params, force
 
 def _recursive(arm, out, force, add_cost, mul_cost):
     """Form 'recursive': a forward and a backward step per joint (`opcount.recursive_codegen`)."""
-    from ..recursive_codegen import generate_recursive
+    from ..codegen.recursive import generate_recursive
 
     code = generate_recursive(arm.dof, add_cost, mul_cost,
                               progress=lambda items, total: track(items, total, "generating joint controllers"))

@@ -7,11 +7,11 @@ import re
 
 import click
 
-from ..analysis import check_cost_weight
-from ..arm import MAX_DOF, PlanarArm, default_arm, load_params
+from ..analysis.analyze import check_cost_weight
+from ..counting.forms import FORMS
 from ..errors import InvalidInputError, shown
 from ..export import FORMATS, check_writable
-from ..forms import FORMS
+from ..model.arm import MAX_DOF, PlanarArm, default_arm, load_params
 
 __all__ = [
     "dof_option",

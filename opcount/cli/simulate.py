@@ -8,7 +8,7 @@ import click
 
 from ..errors import InvalidInputError
 from ..export import check_distinct_outputs, check_writable
-from ..figures import check_plot_path
+from ..plots.figure import check_plot_path
 from .options import (
     arm_from_options,
     arm_options,
@@ -117,8 +117,8 @@ def command(dof, masses, lengths, gravity, params, controllers, duration, accoun
     Defaults: the paper's 3R arm, each joint following 0.5 sin(2 pi 0.2 t) rad for 10 s,
     kp = 100, kv = 20, T_d = cost x 1e-6 s (paper accounting), T_s = T_d.
     """
-    from .. import simulate as sim
-    from ..trajectory import default_trajectory
+    from ..simulation import simulate as sim
+    from ..simulation.trajectory import default_trajectory
 
     check_distinct_outputs(csv=csv_path, plot=plot_path, output=output)
     arm = arm_from_options(dof, masses, lengths, gravity, params)
@@ -147,7 +147,7 @@ def command(dof, masses, lengths, gravity, params, controllers, duration, accoun
                                          progress=track)
         title = f"opcount simulate: {n}R arm, RMS error against the delay, accounting '{accounting}'"
         if plot_path is not None:
-            from ..simplots import save_figure, sweep_figure
+            from ..plots.simulation import save_figure, sweep_figure
 
             save_figure(sweep_figure(result), plot_path)
         emit(result.to_pandas(), result.to_dict(), fmt, output, result.summary(), result.notes, title)
@@ -158,7 +158,7 @@ def command(dof, masses, lengths, gravity, params, controllers, duration, accoun
 
         write_atomic(csv_path, result.time_series(csv_step).to_csv(index=False))
     if plot_path is not None:
-        from ..simplots import save_figure, tracking_figure
+        from ..plots.simulation import save_figure, tracking_figure
 
         save_figure(tracking_figure(result, csv_step), plot_path)
     title = f"opcount simulate: {n}R arm, {duration:g} s, accounting '{accounting}'"

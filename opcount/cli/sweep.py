@@ -7,16 +7,16 @@ from typing import TYPE_CHECKING
 import click
 import pandas as pd
 
+from ..analysis.sweep import QUANTITIES, SweepResult, check_forms, parse_dof_range, sweep
+from ..counting.forms import FORMS
 from ..errors import InvalidInputError
 from ..export import check_distinct_outputs
-from ..figures import check_plot_path
-from ..forms import FORMS
-from ..sweep import QUANTITIES, SweepResult, check_forms, parse_dof_range, sweep
+from ..plots.figure import check_plot_path
 from .options import absent, checked, cost_options, output_options
 from .render import emit, note, track
 
 if TYPE_CHECKING:
-    from ..costfit import FitComparison
+    from ..analysis.costfit import FitComparison
 
 # costfit (scipy) and plots (matplotlib) are imported where used: every `opcount`
 # command loads this module, and those imports cost seconds.
@@ -80,14 +80,14 @@ def check_holdout(fit_dofs, holdout, degree: int | None = None) -> None:
         raise click.BadParameter(f"N {', '.join(map(str, overlap))} both fitted and held out",
                                  param_hint="'--holdout'")
     if degree is not None:
-        from ..costfit import check_enough_points
+        from ..analysis.costfit import check_enough_points
 
         check_enough_points(len(set(fit_dofs)), degree)
 
 
 def fit_all(result: SweepResult, fit_dofs, holdout, degree, quantity) -> list[FitComparison]:
     """One `FitComparison` per swept form."""
-    from ..costfit import fit_sweep
+    from ..analysis.costfit import fit_sweep
 
     return [fit_sweep(result, form, quantity, fit_dofs, holdout, degree) for form in result.forms]
 
@@ -96,7 +96,7 @@ def write_plots(result: SweepResult, fits, plot, eta_plot, log) -> None:
     """Render and write the requested figures (paths already checked)."""
     if plot is None and eta_plot is None:
         return
-    from ..plots import figure_counts, figure_eta, save_figure
+    from ..plots.sweep import figure_counts, figure_eta, save_figure
 
     if plot is not None:
         note(f"wrote {save_figure(figure_counts(result, fits, log), plot)}")

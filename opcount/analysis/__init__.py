@@ -1,0 +1,1 @@
+"""Stage 4, analysis: per-joint tables, sweeps over N, cost-model fits, form comparisons."""

@@ -1,0 +1,87 @@
+"""Forms: what expression each controller evaluates, and what it costs.
+
+* ``tree``: joint i evaluates its correct Newton-Euler torque as one fully inlined
+  expression tree (the paper's method, done right).
+* ``paper``: the paper's published counting: inlined trees of its incomplete
+  moment balance (see `newton_euler`). Reproduces Tables 1 and 2; wrong for N >= 3.
+* ``paper-terms``: ``paper`` with the paper's Table 3 terms treated as already
+  available and not charged (its Table 4 accounting).
+* ``cse``: joint i computes every quantity its correct torque needs once, and pays
+  for all of them: the honest "after elimination" cost.
+* ``central``: one controller computing all N torques, everything shared.
+* ``recursive``: K_i computes only link i's quantities of the correct program, the
+  outward ones from what K_{i-1} sends, the inward ones from what K_{i+1} sends
+  (see `opcount.recursive`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from ..dynamics.newton_euler import derive_program, paper_terms
+from ..dynamics.program import Program
+from ..errors import InvalidInputError
+from .ops import OpCount, dag_count, tree_counts
+
+__all__ = ["FORMS", "PAPER_FORMS", "FORM_NOTES", "ControllerCount", "check_form", "form_program", "controller_counts"]
+
+FORMS = ("tree", "paper", "paper-terms", "cse", "central", "recursive")
+PAPER_FORMS = ("paper", "paper-terms")
+
+FORM_NOTES = {
+    "paper": (
+        "form 'paper' reproduces the paper's counts; its moment balance drops the force that links "
+        "beyond i+1 transmit, so its torques are wrong for N >= 3 (use 'tree' for the correct count)"
+    ),
+    "paper-terms": (
+        "form 'paper-terms' is the paper's Table 4 accounting: its incomplete 'paper' balance, with the "
+        "Table 3 terms (a1x, a1y, l_i*omega_i^2, l_i*alpha_i) taken as free; their cost is not charged"
+    ),
+}
+
+
+@dataclass(frozen=True)
+class ControllerCount:
+    """Operations of one controller under a form."""
+
+    label: str  # "1".."N", or "central"
+    ops: OpCount
+    trig: int  # distinct sin/cos evaluations
+
+
+def check_form(form: str) -> str:
+    if form not in FORMS:
+        raise InvalidInputError(f"unknown form {form!r}; choose from {', '.join(FORMS)}")
+    return form
+
+
+def form_program(dof: int, form: str, control_law: bool = False) -> Program:
+    """The derived program whose quantities the controllers of `form` evaluate."""
+    check_form(form)
+    return derive_program(dof, "paper" if form in PAPER_FORMS else "correct", control_law)
+
+
+def _trig(program: Program, roots) -> int:
+    return len(program.input_leaves(roots) & program.trig_inputs)
+
+
+def controller_counts(dof: int, form: str, control_law: bool = False) -> list[ControllerCount]:
+    """Counts of every controller of `form` for the planar `dof`-R arm."""
+    if form == "recursive":
+        from .recursive import recursive_counts  # late: recursive builds on this module
+
+        return recursive_counts(dof, control_law)
+    program = form_program(dof, form, control_law)
+    if form == "central":
+        return [ControllerCount("central", dag_count(program.quantities), _trig(program, program.outputs))]
+    if form == "cse":
+        return [
+            ControllerCount(str(i), dag_count(program.ancestors([tau])), _trig(program, [tau]))
+            for i, tau in enumerate(program.outputs, start=1)
+        ]
+    free = paper_terms(program) if form == "paper-terms" else ()
+    counts = tree_counts(program, free)
+    return [
+        ControllerCount(str(i), counts[tau], _trig(program, [tau]))
+        for i, tau in enumerate(program.outputs, start=1)
+    ]

@@ -1,0 +1,148 @@
+"""Operation counting conventions and exact counts over a program.
+
+Conventions (the paper's, made explicit):
+
+* every binary + or - is one addition: an n-term sum costs n-1;
+* every binary * is one multiplication: an n-factor product costs n-1, a numeric
+  coefficient other than +-1 is one more factor;
+* x**k (k a positive integer) costs k-1 multiplications, so a square costs one;
+* x**-k costs one division (plus k-1 multiplications);
+* unary minus is free;
+* sin and cos of joint angles are inputs s_i, c_i, each evaluated once per
+  controller that needs it; they are reported in their own column, never in the cost.
+
+Counts are exact Python integers. Inlined trees grow exponentially in N, so tree
+counts are propagated over the named quantities (count(x) = own ops + sum over
+operand occurrences of count(operand)), never by expanding the tree.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass
+from fractions import Fraction
+from numbers import Real
+
+import sympy as sp
+
+from ..dynamics.program import Program, Quantity
+
+__all__ = [
+    "OpCount",
+    "count_ops",
+    "tree_counts",
+    "dag_count",
+    "occurrences",
+    "weighted_cost",
+]
+
+
+@dataclass(frozen=True)
+class OpCount:
+    """Additions, multiplications and divisions (trig is tracked by the caller)."""
+
+    adds: int = 0
+    mults: int = 0
+    divs: int = 0
+
+    def __add__(self, other: OpCount) -> OpCount:
+        return OpCount(self.adds + other.adds, self.mults + other.mults, self.divs + other.divs)
+
+    def __mul__(self, k: int) -> OpCount:
+        return OpCount(self.adds * k, self.mults * k, self.divs * k)
+
+    __rmul__ = __mul__
+
+    @property
+    def arith(self) -> int:
+        """N_Arith: every arithmetic operation, unweighted."""
+        return self.adds + self.mults + self.divs
+
+    def cost(self, add_cost: Real = 1, mul_cost: Real = 4) -> Real:
+        """Weighted cost; a division is priced as a multiplication."""
+        return weighted_cost(self.adds, add_cost) + weighted_cost(self.mults + self.divs, mul_cost)
+
+
+def weighted_cost(count: int, weight: Real) -> Real:
+    """count * weight, exact for integer or rational weights."""
+    if isinstance(weight, float) and weight.is_integer():
+        return count * int(weight)
+    if isinstance(weight, float):
+        return float(count * Fraction(weight))
+    return count * weight
+
+
+ZERO = OpCount()
+
+
+def count_ops(expr: sp.Expr) -> OpCount:
+    """Operations of one expression tree as written (no inlining of its symbols)."""
+    if expr.is_Atom:
+        return ZERO
+    if expr.is_Add:
+        total = OpCount(adds=len(expr.args) - 1)
+        for arg in expr.args:
+            total = total + count_ops(arg)
+        return total
+    if expr.is_Mul:
+        coeff, factors = expr.as_coeff_mul()
+        extra = 0 if abs(coeff) == 1 else 1
+        total = OpCount(mults=len(factors) - 1 + extra)
+        for arg in factors:
+            total = total + count_ops(arg)
+        return total
+    if expr.is_Pow:
+        base, exp = expr.args
+        if exp.is_Integer and exp > 0:
+            return OpCount(mults=int(exp) - 1) + count_ops(base)
+        if exp.is_Integer and exp < 0:
+            return OpCount(mults=int(-exp) - 1, divs=1) + count_ops(base)
+        raise ValueError(f"unsupported power in {expr}")
+    if isinstance(expr, (sp.sin, sp.cos)):
+        return count_ops(expr.args[0])
+    raise ValueError(f"unsupported operation {type(expr).__name__} in {expr}")
+
+
+def _own(qty: Quantity) -> OpCount:
+    return qty.own_ops
+
+
+def tree_counts(program: Program, free: Iterable[sp.Symbol] = ()) -> dict[sp.Symbol, OpCount]:
+    """Inlined-tree count of every quantity; quantities in `free` count as zero
+    (the paper's "already available" terms)."""
+    free = set(free)
+    counts: dict[sp.Symbol, OpCount] = {}
+    for qty in program.quantities:
+        if qty.symbol in free:
+            counts[qty.symbol] = ZERO
+            continue
+        total = _own(qty)
+        for sym, times in qty.operands.items():
+            if sym in counts:
+                total = total + counts[sym] * times
+        counts[qty.symbol] = total
+    return counts
+
+
+def dag_count(quantities: Iterable[Quantity]) -> OpCount:
+    """Each quantity computed once: the sum of their own operations."""
+    adds = mults = divs = 0
+    for qty in quantities:
+        own = qty.own_ops
+        adds += own.adds
+        mults += own.mults
+        divs += own.divs
+    return OpCount(adds, mults, divs)
+
+
+def occurrences(program: Program, root: sp.Symbol) -> Mapping[sp.Symbol, int]:
+    """How many times each quantity appears in the inlined tree of `root`."""
+    times: dict[sp.Symbol, int] = {root: 1}
+    for qty in reversed(program.ancestors([root])):
+        k = times.get(qty.symbol, 0)
+        if not k:
+            continue
+        for sym, mult in qty.operands.items():
+            if sym in program.by_symbol:
+                times[sym] = times.get(sym, 0) + k * mult
+    return times

@@ -1,0 +1,306 @@
+"""The ``recursive`` form: the Newton-Euler recursion itself split along the controller chain.
+
+Controller K_i computes only link i's quantities (``Quantity.link == i``) of the
+correct program, in two steps::
+
+    K_1 ──fwd──▶ K_2 ──fwd──▶ ... ──fwd──▶ K_N
+     ▲            │  ▲          │            │
+     └────bwd─────┘  └───bwd────┘   ◀──bwd───┘
+
+* forward step: the quantities of link i that the tip acceleration a_i needs
+  (omega_i, alpha_i, p_i, the centripetal and tangential terms, a_i; with the
+  control law also u_i), from what K_{i-1} sends;
+* backward step: the rest of link i (F_i, r_i, f_i, n_i = tau_i), from what
+  K_{i+1} sends.
+
+What crosses a boundary is read off the quantities' operands: every operand that
+K_i neither computes nor samples itself (see `opcount.signals`). For interior
+joints that is omega_{i-1}, alpha_{i-1}, a_{i-1} forward and f_{i+1}, n_{i+1} and
+the angle q_{i+1} (for the rotation R_{i+1}) backward: four scalars each way, so
+every interior controller does the same work whatever N is.
+
+`run_recursive` executes the scheme as a chain of isolated controllers, each with
+only its own memory and the messages it receives, so a missing scalar is an
+error, not a silently shared global.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from functools import cached_property, lru_cache
+
+import numpy as np
+import sympy as sp
+from sympy.printing.pycode import pycode
+
+from ..dynamics.newton_euler import ArmSymbols, derive_program
+from ..dynamics.program import Program, Quantity
+from ..dynamics.signals import Signals
+from ..errors import OpcountError
+from .ops import OpCount, dag_count
+
+__all__ = [
+    "Step",
+    "RecursiveScheme",
+    "recursive_scheme",
+    "recursive_counts",
+    "control_law_part",
+    "run_recursive",
+    "run_recursive_control",
+    "compile_block",
+]
+
+
+@dataclass(frozen=True)
+class Step:
+    """One step of one controller.
+
+    Attributes
+    ----------
+    controller : int
+        i of K_i (1-based).
+    phase : {"forward", "backward"}
+    quantities : tuple of Quantity
+        What the step computes, in evaluation order.
+    receives : tuple of Symbol
+        Wire scalars the step needs from the neighbour: K_{i-1} for the forward
+        step, K_{i+1} for the backward step (empty at the chain's ends).
+    sends : tuple of Symbol
+        Wire scalars this step hands on: to K_{i+1} (forward) or K_{i-1} (backward).
+    """
+
+    controller: int
+    phase: str
+    quantities: tuple[Quantity, ...]
+    receives: tuple[sp.Symbol, ...]
+    sends: tuple[sp.Symbol, ...]
+
+    @property
+    def name(self) -> str:
+        return f"K{self.controller}.{'fwd' if self.phase == 'forward' else 'bwd'}"
+
+    @property
+    def ops(self) -> OpCount:
+        return dag_count(self.quantities)
+
+
+@dataclass(frozen=True)
+class RecursiveScheme:
+    """The recursive split of the correct program of a `dof`-R arm."""
+
+    dof: int
+    control_law: bool
+    program: Program
+    forward: tuple[Step, ...]  # K_1..K_N
+    backward: tuple[Step, ...]  # K_1..K_N (executed N..1)
+
+    @property
+    def steps(self) -> tuple[Step, ...]:
+        """All steps in execution order: forward 1..N, then backward N..1."""
+        return self.forward + tuple(reversed(self.backward))
+
+    def controller_ops(self, i: int) -> OpCount:
+        return self.forward[i - 1].ops + self.backward[i - 1].ops
+
+    def trig(self, i: int) -> int:
+        """Distinct sin/cos values K_i evaluates (its own angle and the next one's)."""
+        used = set()
+        for step in (self.forward[i - 1], self.backward[i - 1]):
+            for qty in step.quantities:
+                used.update(s for s in qty.operands if s in self.program.trig_inputs)
+        return len(used)
+
+    @cached_property
+    def sweep_order(self) -> tuple[Quantity, ...]:
+        """Every quantity once, in the order the steps compute them (a topological order)."""
+        return tuple(qty for step in self.steps for qty in step.quantities)
+
+
+def _forward_set(program: Program, i: int) -> list[Quantity]:
+    tips = [program.by_name[n].symbol for n in (f"a{i}x", f"a{i}y") if n in program.by_name]
+    return [qty for qty in program.ancestors(tips) if qty.link == i]
+
+
+@lru_cache(maxsize=64)
+def recursive_scheme(dof: int, control_law: bool = False) -> RecursiveScheme:
+    """Split the correct Newton-Euler program of a `dof`-R arm into per-joint steps.
+
+    Raises
+    ------
+    OpcountError
+        If a step would need a scalar its neighbour does not have (the split would
+        not be a chain recursion). The correct program never does.
+    """
+    program = derive_program(dof, "correct", control_law)
+    signals = Signals(dof)
+    forward_q, backward_q = [], []
+    for i in range(1, dof + 1):
+        fwd = _forward_set(program, i)
+        fwd_syms = {q.symbol for q in fwd}
+        forward_q.append(fwd)
+        backward_q.append([q for q in program.quantities if q.link == i and q.symbol not in fwd_syms])
+
+    def held(i: int, phase_sets) -> set:
+        """Wire scalars node i has without any message: its samples and what its steps compute."""
+        own = {s for s, j in signals.home.items() if j == i}
+        for qs in phase_sets:
+            own.update(q.symbol for q in qs)
+        return own
+
+    def needs(qs, local: set) -> list[sp.Symbol]:
+        computed = {q.symbol for q in qs}
+        out = set()
+        for qty in qs:
+            for sym in qty.operands:
+                w = signals.wire(sym)
+                if w is not None and w not in computed and w not in local:
+                    out.add(w)
+        return sorted(out, key=signals.state_order)
+
+    fwd_recv, bwd_recv = [], []
+    for k in range(dof):
+        i = k + 1
+        own = {s for s, j in signals.home.items() if j == i}
+        r_f = needs(forward_q[k], own)
+        if r_f and (i == 1 or not set(r_f) <= held(i - 1, [forward_q[k - 1]])):
+            raise OpcountError(f"forward step of K{i} needs {r_f}, not all held by K{i - 1}'s forward step")
+        own_b = own | {q.symbol for q in forward_q[k]}
+        r_b = needs(backward_q[k], own_b)
+        if r_b and (i == dof or not set(r_b) <= held(i + 1, [forward_q[k + 1], backward_q[k + 1]])):
+            raise OpcountError(f"backward step of K{i} needs {r_b}, not all held by K{i + 1}")
+        fwd_recv.append(tuple(r_f))
+        bwd_recv.append(tuple(r_b))
+
+    forward = tuple(
+        Step(i, "forward", tuple(forward_q[i - 1]), fwd_recv[i - 1], fwd_recv[i] if i < dof else ())
+        for i in range(1, dof + 1)
+    )
+    backward = tuple(
+        Step(i, "backward", tuple(backward_q[i - 1]), bwd_recv[i - 1], bwd_recv[i - 2] if i > 1 else ())
+        for i in range(1, dof + 1)
+    )
+    return RecursiveScheme(dof, control_law, program, forward, backward)
+
+
+def recursive_counts(dof: int, control_law: bool = False):
+    """`ControllerCount` of every K_i under the recursive form (what `controller_counts` returns)."""
+    from .forms import ControllerCount  # forms dispatches here; import late to avoid a cycle
+
+    scheme = recursive_scheme(dof, control_law)
+    return [ControllerCount(str(i), scheme.controller_ops(i), scheme.trig(i)) for i in range(1, dof + 1)]
+
+
+def control_law_part(dof: int):
+    """Per-controller counts of the control law's own part (the commanded accelerations u_i of Eq. 4).
+
+    Under the recursive split K_i computes u_i and nothing else of the control law, so
+    every controller's part is the same: 4 additions and 2 multiplications.
+    """
+    from .forms import ControllerCount
+
+    scheme = recursive_scheme(dof, control_law=True)
+    out = []
+    for i in range(1, dof + 1):
+        qs = [q for step in (scheme.forward[i - 1], scheme.backward[i - 1]) for q in step.quantities]
+        out.append(ControllerCount(str(i), dag_count(q for q in qs if q.name.startswith("u_")), 0))
+    return out
+
+
+# -- execution as isolated controllers ---------------------------------------------------------
+
+
+def compile_block(quantities: Sequence[Quantity], label: str = "block") -> Callable[[dict], None]:
+    """``f(mem)``: evaluate `quantities` in order, reading every operand from the dict
+    `mem` (one controller's memory) and writing the results back into it."""
+    computed = {q.symbol for q in quantities}
+    operands = sorted({s for q in quantities for s in q.operands if s not in computed}, key=lambda s: s.name)
+    lines = ["def _block(mem):"]
+    lines += [f"    {s.name} = mem[{s.name!r}]" for s in operands]
+    lines += [f"    {q.name} = {pycode(q.expr, fully_qualified_modules=False)}" for q in quantities]
+    lines += [f"    mem[{q.name!r}] = {q.name}" for q in quantities]
+    if len(lines) == 1:
+        lines.append("    pass")
+    namespace: dict = {}
+    exec(compile("\n".join(lines), f"<opcount {label}>", "exec"), namespace)
+    return namespace["_block"]
+
+
+@lru_cache(maxsize=64)
+def _compiled(dof: int, control_law: bool):
+    scheme = recursive_scheme(dof, control_law)
+    return scheme, {step.name: compile_block(step.quantities, step.name) for step in scheme.steps}
+
+
+def _receive(mem: dict, values: dict, S: ArmSymbols) -> None:
+    """Store received wire scalars; an angle arrives as q_j and the node evaluates sin/cos itself."""
+    for name, value in values.items():
+        mem[name] = value
+    for q, s, c in zip(S.q, S.s, S.c):
+        if q.name in values:
+            mem[s.name] = math.sin(values[q.name])
+            mem[c.name] = math.cos(values[q.name])
+
+
+def _execute(dof: int, control_law: bool, samples: dict[str, list[float]], masses, lengths, gravity,
+             constants: dict[str, list[float]]) -> np.ndarray:
+    scheme, funcs = _compiled(dof, control_law)
+    S = ArmSymbols(dof)
+    memories = []
+    for k in range(dof):
+        mem = {"g": float(gravity)}
+        for j in range(dof):  # parameters and gains are configured into every node
+            mem[f"m{j + 1}"] = float(masses[j])
+            mem[f"l{j + 1}"] = float(lengths[j])
+            for stem, vec in constants.items():
+                mem[f"{stem}{j + 1}"] = float(vec[j])
+        _receive(mem, {f"{stem}{k + 1}": float(vec[k]) for stem, vec in samples.items()}, S)
+        memories.append(mem)
+    for step in scheme.steps:
+        k = step.controller - 1
+        if step.receives:
+            src = k - 1 if step.phase == "forward" else k + 1
+            try:
+                message = {s.name: memories[src][s.name] for s in step.receives}
+            except KeyError as exc:  # the sender does not have what it should send
+                raise OpcountError(f"K{src + 1} cannot send {exc.args[0]} to {step.name}") from None
+            _receive(memories[k], message, S)
+        funcs[step.name](memories[k])
+    return np.array([memories[k][f"n_{k + 1}"] for k in range(dof)])
+
+
+def _vec(name: str, x, dof: int) -> list[float]:
+    arr = np.asarray(x, dtype=float).reshape(-1)
+    if arr.shape != (dof,):
+        raise ValueError(f"{name} must have {dof} entries, got {arr.size}")
+    return arr.tolist()
+
+
+def run_recursive(arm, q, qd, qdd) -> np.ndarray:
+    """Inverse dynamics computed by the chain K_1..K_N exchanging only the scheme's messages.
+
+    Parameters
+    ----------
+    arm : PlanarArm
+    q, qd, qdd : array_like, shape (N,)
+
+    Returns
+    -------
+    numpy.ndarray
+        tau_1..tau_N, each read from its own controller's memory.
+    """
+    n = arm.dof
+    samples = {"q": _vec("q", q, n), "qd": _vec("qd", qd, n), "qdd": _vec("qdd", qdd, n)}
+    return _execute(n, False, samples, arm.masses, arm.lengths, arm.gravity, {})
+
+
+def run_recursive_control(arm, q, qd, q_des, qd_des, qdd_des, kp, kv) -> np.ndarray:
+    """The control law of Eq. 4 computed by the chain K_1..K_N under the recursive split."""
+    n = arm.dof
+    samples = {
+        "q": _vec("q", q, n), "qd": _vec("qd", qd, n), "q_des": _vec("q_des", q_des, n),
+        "qd_des": _vec("qd_des", qd_des, n), "qdd_des": _vec("qdd_des", qdd_des, n),
+    }
+    gains = {"kp": _vec("kp", kp, n), "kv": _vec("kv", kv, n)}
+    return _execute(n, True, samples, arm.masses, arm.lengths, arm.gravity, gains)

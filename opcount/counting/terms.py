@@ -1,0 +1,113 @@
+"""Repeated-term report: the quantities that occur more than once in the inlined torques.
+
+A term is listed when its occurrences over all joints' trees add up to two or more
+(the paper's Table 3 lists l3 omega3^2 with counts 1, 1, 0).
+
+The paper's Table 3 lists six such terms for the 3R arm (link 1's tip acceleration
+components with gravity, and l_i omega_i^2, l_i alpha_i for links 2 and 3). Here every
+named quantity of the derived program is a candidate; its occurrence count in
+joint j's tree is the number of paths from tau_j to it, propagated, never expanded.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import pandas as pd
+import sympy as sp
+
+from ..dynamics.newton_euler import paper_terms
+from ..model.arm import check_dof
+from .forms import FORM_NOTES, check_form, form_program
+from .ops import count_ops, occurrences, tree_counts
+
+__all__ = ["RepeatedTerm", "TermsReport", "repeated_terms", "MAX_INLINED_TERM_OPS"]
+
+#: A term is printed fully inlined while its tree has at most this many operations;
+#: beyond, it is printed in terms of other named quantities.
+MAX_INLINED_TERM_OPS = 24
+
+
+@dataclass(frozen=True)
+class RepeatedTerm:
+    name: str
+    expression: sp.Expr  # inlined if small, else the quantity's own definition
+    inlined: bool
+    link: int
+    counts: tuple[int, ...]  # occurrences in joint 1..N
+    table3_row: int | None  # the paper's Table 3 row, for the paper's six 3R terms
+
+
+@dataclass(frozen=True)
+class TermsReport:
+    dof: int
+    form: str
+    terms: tuple[RepeatedTerm, ...]
+    notes: tuple[str, ...] = ()
+
+    def to_pandas(self, latex: bool = False) -> pd.DataFrame:
+        show = sp.latex if latex else sp.sstr
+        rows = []
+        for t in self.terms:
+            row = {"term": t.name, "expression": show(t.expression), "table3": t.table3_row or ""}
+            row.update({f"joint_{j}": k for j, k in enumerate(t.counts, start=1)})
+            rows.append(row)
+        columns = ["term", "expression", "table3", *[f"joint_{j}" for j in range(1, self.dof + 1)]]
+        return pd.DataFrame(rows, columns=columns)
+
+    def to_dict(self) -> dict:
+        return {
+            "dof": self.dof,
+            "form": self.form,
+            "terms": [
+                {"term": t.name, "expression": sp.sstr(t.expression), "latex": sp.latex(t.expression),
+                 "inlined": t.inlined, "link": t.link, "table3_row": t.table3_row, "counts": list(t.counts)}
+                for t in self.terms
+            ],
+            "notes": list(self.notes),
+        }
+
+
+# The paper's Table 3 order (its row 5 prints l2 where l3 is meant).
+_TABLE3 = {"a1x": 1, "a1y": 2, "cent_2": 3, "tang_2": 4, "tang_3": 5, "cent_3": 6}
+
+
+def repeated_terms(dof: int, form: str = "paper") -> TermsReport:
+    """Quantities occurring more than once in the joints' inlined torques under `form`.
+
+    Only quantities that cost at least one operation of their own are listed; for
+    ``paper-terms`` the counts are those of the ``paper`` trees the terms were taken from.
+    """
+    dof = check_dof(dof)
+    check_form(form)
+    asked = form
+    if form in ("cse", "central", "recursive"):
+        form = "tree"  # sharing is a way to evaluate the tree; the repetitions are the tree's
+    program = form_program(dof, form)
+    per_joint = [occurrences(program, tau) for tau in program.outputs]
+    sizes = tree_counts(program)
+    marked = paper_terms(program) if dof == 3 and form in ("paper", "paper-terms") else frozenset()
+    terms = []
+    for qty in program.quantities:
+        own = count_ops(qty.expr)
+        if own.arith == 0:
+            continue
+        counts = tuple(occ.get(qty.symbol, 0) for occ in per_joint)
+        if sum(counts) < 2:  # computed once in all: nothing to eliminate
+            continue
+        small = sizes[qty.symbol].arith <= MAX_INLINED_TERM_OPS
+        terms.append(RepeatedTerm(
+            name=qty.name,
+            expression=program.inline(qty.symbol) if small else qty.expr,
+            inlined=small,
+            link=qty.link,
+            counts=counts,
+            table3_row=_TABLE3.get(qty.name) if qty.symbol in marked else None,
+        ))
+    notes = (FORM_NOTES[form],) if form in FORM_NOTES else ()
+    if asked != form:
+        notes += (f"form '{asked}' evaluates the correct torques with each quantity once: the repetitions "
+                  f"it removes are those of the inlined 'tree' torques, listed here",)
+    if not terms:
+        notes += (f"no subexpression occurs twice in the inlined torques of the {dof}R arm: nothing to eliminate",)
+    return TermsReport(dof, form, tuple(terms), notes)

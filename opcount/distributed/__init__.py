@@ -1,0 +1,1 @@
+"""Stage 5, distributed: messages between controllers, timing, load balancing."""

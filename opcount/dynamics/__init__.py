@@ -1,0 +1,1 @@
+"""Stage 2, dynamics: derivations that produce a `Program` of named quantities, and its evaluation."""

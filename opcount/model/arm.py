@@ -1,0 +1,201 @@
+"""Planar N-R arm parameters: validation, defaults and TOML parameter files.
+
+The model is the paper's::
+
+        y
+        ^            m2 o
+        |       l2  /
+        |   m1 o---'          (each link i: length l_i along its own x axis,
+        |  l1 /                a point mass m_i at its tip, joint i revolute
+        | /                    about z; gravity g along -y of the base frame)
+        o-------------> x
+      joint 1
+
+Symbols for counting live in `newton_euler`; this module holds the numbers.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import tomllib
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import InvalidInputError, shown
+
+__all__ = [
+    "MAX_DOF",
+    "PAPER_MASSES",
+    "PAPER_LENGTHS",
+    "STANDARD_GRAVITY",
+    "PlanarArm",
+    "check_dof",
+    "default_arm",
+    "load_params",
+]
+
+#: Largest DOF the tools accept. Counting is polynomial in N, so this is a guard
+#: against typos, not a performance limit.
+MAX_DOF = 200
+PAPER_MASSES = (10.0, 10.0, 10.0)
+PAPER_LENGTHS = (5.0, 6.0, 5.0)
+STANDARD_GRAVITY = 9.81
+
+#: A parameter file larger than this is refused unread.
+MAX_PARAMS_BYTES = 1 << 20
+
+
+def check_dof(dof: object) -> int:
+    """Return `dof` as an int in 1..MAX_DOF or raise `InvalidInputError`."""
+    if isinstance(dof, bool) or not isinstance(dof, (int, np.integer)):
+        raise InvalidInputError(f"DOF must be a whole number, got {dof!r}")
+    if not 1 <= int(dof) <= MAX_DOF:
+        raise InvalidInputError(f"DOF must be between 1 and {MAX_DOF}, got {dof}")
+    return int(dof)
+
+
+def _positive_finite(name: str, values: Sequence[float]) -> tuple[float, ...]:
+    if isinstance(values, (str, bytes)) or not isinstance(values, Iterable):
+        raise InvalidInputError(f"{ {'mass': 'masses'}.get(name, name + 's')} must be a sequence of numbers, "
+                                f"got {shown(values)}")
+    out = []
+    for k, v in enumerate(values, start=1):
+        try:
+            x = float(v)
+        except (TypeError, ValueError, OverflowError):
+            raise InvalidInputError(f"{name} of link {k} is not a number: {shown(v)}") from None
+        if not math.isfinite(x) or x <= 0:
+            raise InvalidInputError(f"{name} of link {k} must be positive and finite, got {v!r}")
+        out.append(x)
+    return tuple(out)
+
+
+@dataclass(frozen=True)
+class PlanarArm:
+    """Numeric parameters of a planar N-R arm with a point mass at each link tip.
+
+    Parameters
+    ----------
+    masses : sequence of float
+        Tip mass of each link in kg, positive and finite.
+    lengths : sequence of float
+        Length of each link in m, positive and finite; one per mass.
+    gravity : float
+        Gravitational acceleration in m/s^2 along -y of the base frame (finite; 0 allowed).
+    """
+
+    masses: tuple[float, ...]
+    lengths: tuple[float, ...]
+    gravity: float = STANDARD_GRAVITY
+
+    def __post_init__(self) -> None:
+        masses = _positive_finite("mass", self.masses)
+        lengths = _positive_finite("length", self.lengths)
+        if len(masses) != len(lengths):
+            raise InvalidInputError(
+                f"need one length per mass: got {len(masses)} masses and {len(lengths)} lengths"
+            )
+        check_dof(len(masses))
+        try:
+            g = float(self.gravity)
+        except (TypeError, ValueError, OverflowError):
+            raise InvalidInputError(f"gravity is not a number: {shown(self.gravity)}") from None
+        if not math.isfinite(g):
+            raise InvalidInputError(f"gravity must be finite, got {self.gravity!r}")
+        object.__setattr__(self, "masses", masses)
+        object.__setattr__(self, "lengths", lengths)
+        object.__setattr__(self, "gravity", g)
+
+    @property
+    def dof(self) -> int:
+        return len(self.masses)
+
+    def inverse_dynamics(self, q, qd, qdd, form: str = "tree") -> np.ndarray:
+        """Joint torques tau = M(q) qdd + C(q, qd) + G(q) from the derived program.
+
+        `form` picks the program: every form computes the correct Newton-Euler
+        torques except ``"paper"`` and ``"paper-terms"``, which evaluate the paper's
+        incomplete moment balance (wrong for N >= 3).
+        """
+        from ..dynamics.evaluate import inverse_dynamics  # late import: keeps arm.py light
+
+        return inverse_dynamics(self, q, qd, qdd, form=form)
+
+
+def default_arm(dof: int) -> PlanarArm:
+    """The paper's 3R arm for N = 3; otherwise 10 kg per link and lengths 5, 6, 5, 5, 6, 5, ... m."""
+    dof = check_dof(dof)
+    return PlanarArm(
+        masses=(10.0,) * dof,
+        lengths=tuple(PAPER_LENGTHS[k % 3] for k in range(dof)),
+        gravity=STANDARD_GRAVITY,
+    )
+
+
+def load_params(path: str | Path) -> PlanarArm:
+    """Read an arm from a TOML file with keys ``masses``, ``lengths`` and optional ``gravity``.
+
+    Example::
+
+        masses = [10, 10, 10]
+        lengths = [5, 6, 5]
+        gravity = 9.81
+    """
+    if not isinstance(path, (str, os.PathLike)) or not str(path).strip():
+        raise InvalidInputError(f"parameter file: no file name given ({path!r})")
+    path = Path(path)
+    try:
+        # A parameter file is small and regular: a FIFO would block, /dev/zero never end.
+        if path.exists() and not path.is_dir() and not path.is_file():
+            raise InvalidInputError(f"parameter file {path} is not a regular file")
+        if path.is_file() and path.stat().st_size > MAX_PARAMS_BYTES:
+            raise InvalidInputError(f"parameter file {path} is larger than {MAX_PARAMS_BYTES} bytes")
+        with path.open("rb") as fh:
+            data = tomllib.load(fh)
+    except FileNotFoundError:
+        raise InvalidInputError(f"parameter file not found: {path}") from None
+    except IsADirectoryError:
+        raise InvalidInputError(f"parameter file is a directory: {path}") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise InvalidInputError(f"parameter file {path} is not valid TOML: {exc}") from None
+    except UnicodeDecodeError:
+        raise InvalidInputError(f"parameter file {path} is not valid TOML: not UTF-8 text") from None
+    except OSError as exc:
+        raise InvalidInputError(f"cannot read parameter file {path}: {exc.strerror}") from None
+    unknown = set(data) - {"masses", "lengths", "gravity"}
+    if unknown:
+        raise InvalidInputError(f"parameter file {path}: unknown keys {sorted(unknown)}")
+    for key in ("masses", "lengths"):
+        if key not in data:
+            raise InvalidInputError(f"parameter file {path}: missing '{key}'")
+        if not isinstance(data[key], list) or not data[key]:
+            raise InvalidInputError(f"parameter file {path}: '{key}' must be a non-empty list")
+        if not all(_is_number(x) for x in data[key]):
+            raise InvalidInputError(f"parameter file {path}: '{key}' must hold numbers only")
+    if "gravity" in data and not _is_number(data["gravity"]):
+        raise InvalidInputError(f"parameter file {path}: 'gravity' must be a number")
+    return PlanarArm(data["masses"], data["lengths"], data.get("gravity", STANDARD_GRAVITY))
+
+
+def _is_number(x) -> bool:
+    # TOML's true/false and "10" would pass float(); a parameter file should say what it means.
+    return isinstance(x, (int, float)) and not isinstance(x, bool)
+
+
+def check_vector(name: str, x, dof: int) -> list[float]:
+    """`x` as a list of `dof` floats: one number per joint, a flat sequence. NaN passes and
+    propagates, as in numpy (a simulation reports it as divergence); an infinity is refused
+    (sin and cos of it are undefined)."""
+    try:
+        arr = np.asarray(x, dtype=float)
+    except (TypeError, ValueError, OverflowError):
+        raise InvalidInputError(f"{name} must be {dof} numbers, got {x!r}") from None
+    if arr.ndim > 1 or arr.size != dof:
+        raise InvalidInputError(f"{name} must have {dof} entries, got shape {arr.shape}")
+    if np.isinf(arr).any():
+        raise InvalidInputError(f"{name} has an infinite entry")
+    return arr.reshape(-1).tolist()

@@ -1,0 +1,1 @@
+"""Stage 8, plots: every figure (matplotlib, Agg backend, atomic saves)."""

@@ -1,0 +1,1 @@
+"""Stage 7, simulation: plant, controllers, trajectories and the closed-loop run."""
