@@ -8,47 +8,51 @@ Python API (the CLI is a thin layer over it)::
     >>> round(r.eta_d, 2)
     0.66
     >>> arm = opcount.PlanarArm([10, 10, 10], [5, 6, 5])
-    >>> tau = arm.inverse_dynamics([0.1, 0.2, 0.3], [0, 0, 0], [0, 0, 0])
+    >>> tau = opcount.inverse_dynamics(arm, [0.1, 0.2, 0.3], [0, 0, 0], [0, 0, 0])
+
+Names load on first use: ``import opcount`` (and ``opcount --help``) stays light, and
+sympy, pandas and scipy are imported only by the stage that needs them.
 """
 
-from .analysis.analyze import AnalysisResult, analyze
-from .analysis.sweep import SweepResult, parse_dof_range, sweep
-from .counting.forms import FORMS
-from .counting.ops import OpCount
-from .dynamics.newton_euler import derive_program
+from __future__ import annotations
+
+from importlib import import_module
+
 from .errors import InvalidInputError, OpcountError
-from .model.arm import MAX_DOF, PlanarArm, default_arm, load_params
+from .version import __version__
 
-__all__ = [
-    "AnalysisResult",
-    "analyze",
-    "MAX_DOF",
-    "PlanarArm",
-    "default_arm",
-    "load_params",
-    "OpCount",
-    "OpcountError",
-    "InvalidInputError",
-    "FORMS",
-    "derive_program",
-    "SweepResult",
-    "sweep",
-    "parse_dof_range",
-    "FitComparison",
-    "ModelFit",
-    "fit_models",
-    "fit_sweep",
-]
+#: Public name -> the module that defines it, in pipeline order.
+_API = {
+    "MAX_DOF": "model.arm",
+    "PlanarArm": "model.arm",
+    "default_arm": "model.arm",
+    "load_params": "model.arm",
+    "derive_program": "dynamics.newton_euler",
+    "inverse_dynamics": "dynamics.evaluate",
+    "FORMS": "dynamics.programs",
+    "OpCount": "counting.ops",
+    "AnalysisResult": "analysis.analyze",
+    "analyze": "analysis.analyze",
+    "SweepResult": "analysis.sweep",
+    "sweep": "analysis.sweep",
+    "parse_dof_range": "analysis.sweep",
+    "FitComparison": "analysis.costfit",
+    "ModelFit": "analysis.costfit",
+    "fit_models": "analysis.costfit",
+    "fit_sweep": "analysis.costfit",
+}
 
-_COSTFIT = ("FitComparison", "ModelFit", "fit_models", "fit_sweep")
+__all__ = ["OpcountError", "InvalidInputError", "__version__", *_API]
 
 
 def __getattr__(name: str):
-    # opcount.costfit needs scipy (about a second to import): load it on first use only.
-    if name in _COSTFIT:
-        from .analysis import costfit as costfit
+    module = _API.get(name)
+    if module is None:
+        raise AttributeError(f"module 'opcount' has no attribute {name!r}")
+    value = getattr(import_module(f".{module}", __name__), name)
+    globals()[name] = value  # later lookups skip this hook
+    return value
 
-        return getattr(costfit, name)
-    raise AttributeError(f"module 'opcount' has no attribute {name!r}")
 
-from .version import __version__  # noqa: E402
+def __dir__():
+    return sorted(set(globals()) | set(_API))

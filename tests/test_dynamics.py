@@ -6,7 +6,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from oracles import close, draw_arm_and_state, rnea
 
-from opcount import PlanarArm
+from opcount import PlanarArm, inverse_dynamics
 from opcount.dynamics.evaluate import control_torques
 
 
@@ -21,7 +21,7 @@ def test_tree_matches_pinocchio(case):
     arm, q, qd, qdd = case
     expected = rnea(arm.masses, arm.lengths, arm.gravity, q, qd, qdd)
     for form in ("tree", "cse", "central"):
-        assert close(arm.inverse_dynamics(q, qd, qdd, form=form), expected)
+        assert close(inverse_dynamics(arm, q, qd, qdd, form=form), expected)
 
 
 @settings(max_examples=30, deadline=None)
@@ -29,7 +29,7 @@ def test_tree_matches_pinocchio(case):
 def test_paper_form_exact_only_on_the_last_two_joints(case):
     arm, q, qd, qdd = case
     expected = rnea(arm.masses, arm.lengths, arm.gravity, q, qd, qdd)
-    paper = arm.inverse_dynamics(q, qd, qdd, form="paper")
+    paper = inverse_dynamics(arm, q, qd, qdd, form="paper")
     # The last two joints carry no force from beyond i+1: there the paper is right (that joint 1
     # is wrong is shown below, on states where the missing weight is known).
     assert close(paper[-2:], expected[-2:])
@@ -41,15 +41,15 @@ def test_paper_form_joint1_differs_by_the_missing_weight(dof):
     arm = PlanarArm([1.0] * dof, [1.0] * dof, 9.81)
     zero = np.zeros(dof)
     expected = rnea(arm.masses, arm.lengths, arm.gravity, zero, zero, zero)
-    paper = arm.inverse_dynamics(zero, zero, zero, form="paper")
-    assert close(arm.inverse_dynamics(zero, zero, zero), expected)
+    paper = inverse_dynamics(arm, zero, zero, zero, form="paper")
+    assert close(inverse_dynamics(arm, zero, zero, zero), expected)
     assert abs(paper[0] - expected[0]) > 0.1 * abs(expected[0])
 
 
 def test_paper_form_exact_for_two_links():
     arm = PlanarArm([3.0, 2.0], [1.0, 0.5], 9.81)
     q, qd, qdd = [0.3, -0.7], [1.0, 2.0], [0.5, -1.5]
-    assert close(arm.inverse_dynamics(q, qd, qdd, form="paper"), rnea(arm.masses, arm.lengths, 9.81, q, qd, qdd))
+    assert close(inverse_dynamics(arm, q, qd, qdd, form="paper"), rnea(arm.masses, arm.lengths, 9.81, q, qd, qdd))
 
 
 @settings(max_examples=30, deadline=None)
@@ -70,14 +70,14 @@ def test_api_bad_arguments_raise_opcount_errors():
 
     arm = PlanarArm([1.0, 1.0], [1.0, 1.0], 9.81)
     zero = [0.0, 0.0]
-    for call in (lambda: arm.inverse_dynamics([0.0], zero, zero),
-                 lambda: arm.inverse_dynamics([[0.0, 0.0]], zero, zero),
-                 lambda: arm.inverse_dynamics("ab", zero, zero),
-                 lambda: arm.inverse_dynamics(zero, zero, zero, form="nope")):
+    for call in (lambda: inverse_dynamics(arm, [0.0], zero, zero),
+                 lambda: inverse_dynamics(arm, [[0.0, 0.0]], zero, zero),
+                 lambda: inverse_dynamics(arm, "ab", zero, zero),
+                 lambda: inverse_dynamics(arm, zero, zero, zero, form="nope")):
         with pytest.raises(InvalidInputError):
             call()
     # a NaN state is not an input error: it propagates (a simulation reports it as divergence)
-    assert np.isnan(arm.inverse_dynamics([np.nan, 0.0], zero, zero)).any()
+    assert np.isnan(inverse_dynamics(arm, [np.nan, 0.0], zero, zero)).any()
 
 
 def test_api_arm_and_weights_reject_non_numbers():
@@ -86,6 +86,6 @@ def test_api_arm_and_weights_reject_non_numbers():
 
     for call in (lambda: PlanarArm(5, 5), lambda: PlanarArm(None, None), lambda: PlanarArm([10**400], [1.0]),
                  lambda: PlanarArm([1.0], [1.0], 10**400), lambda: analyze(3, add_cost=10**400),
-                 lambda: PlanarArm([1.0], [1.0]).inverse_dynamics([np.inf], [0.0], [0.0])):
+                 lambda: inverse_dynamics(PlanarArm([1.0], [1.0]), [np.inf], [0.0], [0.0])):
         with pytest.raises(InvalidInputError):
             call()

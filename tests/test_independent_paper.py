@@ -28,7 +28,7 @@ from click.testing import CliRunner
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from opcount import PlanarArm
+from opcount import PlanarArm, inverse_dynamics
 from opcount.cli import cli
 from opcount.dynamics.evaluate import mass_matrix
 
@@ -104,7 +104,7 @@ def test_inverse_dynamics_matches_lagrangian(n):
         expected = np.array(tau_fn(q, qd, qdd, masses, lengths, g), float)
         arm = PlanarArm(list(masses), list(lengths), g)
         for form in ("tree", "cse", "central"):
-            got = arm.inverse_dynamics(list(q), list(qd), list(qdd), form=form)
+            got = inverse_dynamics(arm, list(q), list(qd), list(qdd), form=form)
             assert rel_err(got, expected) < 1e-9, (form, got, expected)
 
 
@@ -116,7 +116,7 @@ def test_paper_form_against_lagrangian(n):
     for _ in range(SAMPLES):
         masses, lengths, g, q, qd, qdd = random_case(rng, n)
         expected = np.array(tau_fn(q, qd, qdd, masses, lengths, g), float)
-        paper = PlanarArm(list(masses), list(lengths), g).inverse_dynamics(list(q), list(qd), list(qdd), form="paper")
+        paper = inverse_dynamics(PlanarArm(list(masses), list(lengths), g), list(q), list(qd), list(qdd), form="paper")
         scale = max(1.0, float(np.max(np.abs(expected))))
         if n <= 2:
             assert rel_err(paper, expected) < 1e-9

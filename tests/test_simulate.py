@@ -1,7 +1,6 @@
 """Closed-loop simulation: Eq. 5 in the limit, discrete-time effects (Eqs. 7-8), the baselines,
 the CLI. Expectations come from the analytic error of Eq. 5 and from physics, not from runs."""
 
-import importlib
 import io
 import json
 import math
@@ -13,6 +12,7 @@ from click.testing import CliRunner
 
 from opcount import PlanarArm, default_arm
 from opcount.cli import cli
+from opcount.codegen.build import Gains
 from opcount.counting.forms import controller_counts
 from opcount.errors import InvalidInputError
 from opcount.simulation.controllers import controller_cost, python_law
@@ -577,9 +577,9 @@ def _joint_control_bad():
     (lambda: default_scenario(duration="long"), "duration"),
     (lambda: default_scenario(pid_gains=1), "pid gains: need \\(kp, kv, ki\\)"),
     (lambda: default_scenario(kp=None), "kp"),
-    (lambda: importlib.import_module("opcount.codegen.build").Gains([-1, 1, 1], [1, 1, 1]), "kp must be finite and >= 0"),
-    (lambda: importlib.import_module("opcount.codegen.build").Gains([1, 1, 1], [1, float("inf"), 1]), "kv must be finite"),
-    (lambda: importlib.import_module("opcount.codegen.build").Gains(1, 1), "sequence of numbers"),
+    (lambda: Gains([-1, 1, 1], [1, 1, 1]), "kp must be finite and >= 0"),
+    (lambda: Gains([1, 1, 1], [1, float("inf"), 1]), "kv must be finite"),
+    (lambda: Gains(1, 1), "sequence of numbers"),
     (_joint_control_bad, "joint must be 1..3, got '1'"),
 ])
 def test_api_bad_arguments_raise_invalid_input(call, message):

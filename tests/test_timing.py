@@ -25,7 +25,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from opcount.distributed.communication import communication_plan
-from opcount.distributed.timing import TimingModel, compare_timing, task_graph, time_form, time_plan, timing_sweep
+from opcount.distributed.schedules import compare_timing, timing_sweep
+from opcount.distributed.timing import TimingModel, task_graph, time_form, time_plan
 from opcount.errors import InvalidInputError
 
 FORMS = ("tree", "paper", "paper-terms", "cse", "central", "recursive")

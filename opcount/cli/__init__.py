@@ -5,12 +5,13 @@ from __future__ import annotations
 import errno
 import os
 import sys
+from importlib import import_module
 
 import click
 
 from ..errors import OpcountError
 
-__all__ = ["cli", "main"]
+__all__ = ["cli", "main", "COMMANDS"]
 
 
 class _ReaderGone(Exception):
@@ -79,28 +80,39 @@ def _flush_stdout() -> None:
         raise _StdoutFailed(f"cannot write to standard output: {exc.strerror or exc}") from None
 
 
-@click.group(cls=_OneLineErrors, context_settings={"help_option_names": ["-h", "--help"]})
+#: Each subcommand's module and its one-line summary (the first line of its help, which a test
+#: keeps equal): `opcount --help` lists them without importing a command, and with it SymPy.
+COMMANDS = {
+    "analyze": "Count additions and multiplications per joint controller (the paper's Table 1).",
+    "compare": "Compare every form: per-joint costs, max joint cost, centralized costs, eta_d, speed-up.",
+    "derive": "Print the joint torques tau_i of the planar N-R arm.",
+    "fit": "Fit cost models on --dof, judge them on --holdout (Eq. 3 done honestly).",
+    "generate": "Write C99 controllers: joint_<i>.c per joint (Eq. 4), central.c, messages, header, Makefile.",
+    "simulate": "Simulate the arm under each controller, sampled every T_s, torques applied T_d later.",
+    "sweep": "Counts, costs and eta_d for every N and form: one row per (N, form).",
+}
+
+
+class _LazyGroup(_OneLineErrors):
+    """Subcommands are imported when run (or asked for their own help), never to list them."""
+
+    def list_commands(self, ctx):
+        return list(COMMANDS)
+
+    def get_command(self, ctx, name):
+        if name not in COMMANDS:
+            return None
+        return import_module(f"{__name__}.{name}").command
+
+    def format_commands(self, ctx, formatter):
+        with formatter.section("Commands"):
+            formatter.write_dl(list(COMMANDS.items()))
+
+
+@click.group(cls=_LazyGroup, context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(package_name="opcount")
 def cli() -> None:
     """Operation counts of model-based controllers for planar N-R arms."""
-
-
-def _register() -> None:
-    from . import analyze, derive
-
-    for module in (analyze, derive):
-        cli.add_command(module.command)
-    for name in ("compare", "sweep", "fit", "generate", "simulate"):
-        try:
-            module = __import__(f"{__name__}.{name}", fromlist=["command"])
-        except ModuleNotFoundError as exc:
-            if exc.name != f"{__name__}.{name}":
-                raise
-            continue
-        cli.add_command(module.command)
-
-
-_register()
 
 
 def main() -> None:

@@ -64,7 +64,8 @@ def _seconds(param, value):
 def _timing(dof, forms, add_cost, mul_cost, control_law, time_per_unit, hop_latency, per_scalar, topology,
             plot, fmt, output):
     """Latency and period per form (plus the load-balanced schedules); optionally the sweep figure."""
-    from ..distributed.timing import TimingModel, compare_timing, time_form, timing_sweep
+    from ..distributed.schedules import compare_timing, timing_sweep
+    from ..distributed.timing import TimingModel, time_form
 
     model = TimingModel(1 if time_per_unit is None else time_per_unit, hop_latency or 0, per_scalar or 0,
                         add_cost, mul_cost)

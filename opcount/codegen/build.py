@@ -245,6 +245,51 @@ class CompiledArm:
         return np.array([float(f(p, k, x)) for f in self._joints])
 
 
+class RecursiveLibrary:
+    """The generated recursive controllers, compiled and loaded through cffi.
+
+    ``control(arm, kp, kv, q, qd, q_des, qd_des, qdd_des)`` runs ``opc_recursive_control``
+    (the chain of forward and backward steps) and returns the N torques.
+    """
+
+    def __init__(self, folder: Path, workdir: tempfile.TemporaryDirectory) -> None:
+        import cffi
+
+        library = compile_folder(folder, Path(workdir.name) / "libopcount_recursive.so")
+        done = subprocess.run([*find_compiler(), "-E", "-P", "-I", str(folder), "-x", "c", "-"],
+                              input='#include "opcount_arm.h"\n', capture_output=True, text=True, check=False)
+        if done.returncode != 0:
+            raise BuildError(f"preprocessing opcount_arm.h failed: {done.stderr.strip()[:300]}")
+        self.ffi = cffi.FFI()
+        self.ffi.cdef(done.stdout)
+        self.lib = self.ffi.dlopen(str(library))
+        self._workdir = workdir
+        if workdir is not None:  # removed with the object (or at exit), explicitly: no ResourceWarning
+            weakref.finalize(self, workdir.cleanup)
+        self.dof = self.ffi.typeof("opc_arm_params").fields[0][1].type.length
+        self._state = self.ffi.new("opc_joint_state[]", self.dof)
+        self._tau = self.ffi.new("double[]", self.dof)
+
+    def params(self, arm, kp: Sequence[float], kv: Sequence[float]):
+        p = self.ffi.new("opc_arm_params *", {"m": [float(x) for x in arm.masses],
+                                              "l": [float(x) for x in arm.lengths], "g": float(arm.gravity)})
+        k = self.ffi.new("opc_gains *", {"kp": [float(x) for x in kp], "kv": [float(x) for x in kv]})
+        return p, k
+
+    def control(self, p, k, q, qd, q_des, qd_des, qdd_des) -> list[float]:
+        """tau_1..tau_N from the chain of steps; `p`, `k` from `params`."""
+        st = self._state
+        for j in range(self.dof):
+            s = st[j]
+            s.q, s.qd, s.q_des, s.qd_des, s.qdd_des = q[j], qd[j], q_des[j], qd_des[j], qdd_des[j]
+        self.lib.opc_recursive_control(p, k, st, self._tau)
+        return self.ffi.unpack(self._tau, self.dof)
+
+    def torques(self, arm, kp, kv, q, qd, q_des, qd_des, qdd_des) -> np.ndarray:
+        p, k = self.params(arm, kp, kv)
+        return np.array(self.control(p, k, *(np.asarray(v, float).tolist() for v in (q, qd, q_des, qd_des, qdd_des))))
+
+
 def load_folder(folder: str | Path, cc=None, extra: Sequence[str] = ()):
     """Compile a generated folder into a private temporary folder and load it: a `CompiledArm`,
     or for the ``recursive`` form (no ``opc_inputs``; ``opc_recursive_control``) an
@@ -257,8 +302,6 @@ def load_folder(folder: str | Path, cc=None, extra: Sequence[str] = ()):
         if cc is not None or extra:
             raise InvalidInputError(f"{folder} holds the recursive form: it is built as a RecursiveLibrary with "
                                     f"the default compiler ($CC), so cc and extra do not apply")
-        from .recursive import RecursiveLibrary
-
         return RecursiveLibrary(folder, tempfile.TemporaryDirectory(prefix="opcount-recursive-"))
     work = tempfile.TemporaryDirectory(prefix="opcount-build-")
     library = compile_folder(folder, Path(work.name) / "libopcount_arm.so", cc=cc, extra=extra)

@@ -20,10 +20,7 @@ recursive --control-law`` sums them per joint). Parameters are run-time argument
 
 from __future__ import annotations
 
-import subprocess
 import tempfile
-import weakref
-from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import lru_cache
 from importlib import resources
@@ -31,7 +28,6 @@ from pathlib import Path
 from types import MappingProxyType
 
 import jinja2
-import numpy as np
 import sympy as sp
 
 from ..analysis.analyze import check_cost_weights
@@ -40,19 +36,11 @@ from ..counting.recursive import Step, recursive_scheme
 from ..dynamics.newton_euler import ArmSymbols
 from ..model.arm import check_dof
 from ..version import __version__
-from .perjoint import CMAKE_FILE, MARKER, FunctionCount, GeneratedCode, cmake_lists, joint_file
+from .build import RecursiveLibrary
+from .perjoint import CMAKE_FILE, MARKER, RECURSIVE_TEMPLATES, FunctionCount, GeneratedCode, cmake_lists, joint_file
 from .printer import ArmCPrinter
 
-__all__ = ["RECURSIVE_TEMPLATES", "generate_recursive", "RecursiveLibrary", "load_recursive", "recursive_law"]
-
-# This layout's fixed template/output pairs (codegen.TEMPLATES: the other's). With a joint_file(i) per
-# joint and CMAKE_FILE, they name every file write_generated may remove as stale.
-RECURSIVE_TEMPLATES = (
-    ("recursive_arm.h.j2", "opcount_arm.h"),
-    ("recursive_chain.c.j2", "chain.c"),
-    ("recursive_Makefile.j2", "Makefile"),
-    ("recursive_README.md.j2", "README.md"),
-)
+__all__ = ["generate_recursive", "load_recursive", "cached_recursive_library"]
 
 _STEM_FIELD = {"q": "q", "qd": "qd", "q_des": "q_des", "qd_des": "qd_des", "qdd_des": "qdd_des"}
 
@@ -199,55 +187,6 @@ def generate_recursive(dof: int, add_cost: float | int = 1, mul_cost: float | in
 # --- compiling and calling (tests, simulation) ------------------------------------------------------
 
 
-class RecursiveLibrary:
-    """The generated recursive controllers, compiled and loaded through cffi.
-
-    ``control(arm, kp, kv, q, qd, q_des, qd_des, qdd_des)`` runs ``opc_recursive_control``
-    (the chain of forward and backward steps) and returns the N torques.
-    """
-
-    def __init__(self, folder: Path, workdir: tempfile.TemporaryDirectory) -> None:
-        import cffi
-
-        from .build import compile_folder, find_compiler
-
-        library = compile_folder(folder, Path(workdir.name) / "libopcount_recursive.so")
-        done = subprocess.run([*find_compiler(), "-E", "-P", "-I", str(folder), "-x", "c", "-"],
-                              input='#include "opcount_arm.h"\n', capture_output=True, text=True, check=False)
-        if done.returncode != 0:
-            from .build import BuildError
-
-            raise BuildError(f"preprocessing opcount_arm.h failed: {done.stderr.strip()[:300]}")
-        self.ffi = cffi.FFI()
-        self.ffi.cdef(done.stdout)
-        self.lib = self.ffi.dlopen(str(library))
-        self._workdir = workdir
-        if workdir is not None:  # removed with the object (or at exit), explicitly: no ResourceWarning
-            weakref.finalize(self, workdir.cleanup)
-        self.dof = self.ffi.typeof("opc_arm_params").fields[0][1].type.length
-        self._state = self.ffi.new("opc_joint_state[]", self.dof)
-        self._tau = self.ffi.new("double[]", self.dof)
-
-    def params(self, arm, kp: Sequence[float], kv: Sequence[float]):
-        p = self.ffi.new("opc_arm_params *", {"m": [float(x) for x in arm.masses],
-                                              "l": [float(x) for x in arm.lengths], "g": float(arm.gravity)})
-        k = self.ffi.new("opc_gains *", {"kp": [float(x) for x in kp], "kv": [float(x) for x in kv]})
-        return p, k
-
-    def control(self, p, k, q, qd, q_des, qd_des, qdd_des) -> list[float]:
-        """tau_1..tau_N from the chain of steps; `p`, `k` from `params`."""
-        st = self._state
-        for j in range(self.dof):
-            s = st[j]
-            s.q, s.qd, s.q_des, s.qd_des, s.qdd_des = q[j], qd[j], q_des[j], qd_des[j], qdd_des[j]
-        self.lib.opc_recursive_control(p, k, st, self._tau)
-        return self.ffi.unpack(self._tau, self.dof)
-
-    def torques(self, arm, kp, kv, q, qd, q_des, qd_des, qdd_des) -> np.ndarray:
-        p, k = self.params(arm, kp, kv)
-        return np.array(self.control(p, k, *(np.asarray(v, float).tolist() for v in (q, qd, q_des, qd_des, qdd_des))))
-
-
 def load_recursive(code: GeneratedCode) -> RecursiveLibrary:
     """Write `code` (from `generate_recursive`) to a private folder, compile it and load it.
 
@@ -264,35 +203,6 @@ def load_recursive(code: GeneratedCode) -> RecursiveLibrary:
 _LIBRARIES: dict[int, RecursiveLibrary] = {}
 
 
-def recursive_law(arm, kp: Sequence[float], kv: Sequence[float], backend: str = "auto"):
-    """Eq. 4 under the recursive split as an `opcount.controllers.ControlLaw` (for the simulation).
-
-    ``backend="auto"`` compiles the generated C (once per N and process) and falls back to
-    `opcount.recursive.run_recursive_control` in Python if that fails; returns
-    ``(law, reason or None)``.
-    """
-    from ..counting.recursive import run_recursive_control
-    from ..errors import OpcountError
-    from ..simulation.controllers import ControlLaw
-
-    n = arm.dof
-    kp, kv = [float(x) for x in kp], [float(x) for x in kv]
-    reason = None
-    if backend != "python":
-        try:
-            lib = _LIBRARIES.get(n) or _LIBRARIES.setdefault(n, load_recursive(generate_recursive(n)))
-            p, k = lib.params(arm, kp, kv)
-
-            def joints(q, qd, q_des, qd_des, qdd_des):
-                return lib.control(p, k, q, qd, q_des, qd_des, qdd_des)
-
-            return ControlLaw("recursive", "c", lambda i, *x: joints(*x)[i - 1], joints, joints, (lib, p, k)), None
-        except OpcountError as exc:
-            if backend == "c":
-                raise
-            reason = str(exc)
-
-    def py_joints(q, qd, q_des, qd_des, qdd_des):
-        return run_recursive_control(arm, q, qd, q_des, qd_des, qdd_des, kp, kv).tolist()
-
-    return ControlLaw("recursive", "python", lambda i, *x: py_joints(*x)[i - 1], py_joints, py_joints), reason
+def cached_recursive_library(dof: int) -> RecursiveLibrary:
+    """The generated recursive chain of a `dof`-R arm, compiled once per N and process."""
+    return _LIBRARIES.get(dof) or _LIBRARIES.setdefault(dof, load_recursive(generate_recursive(dof)))

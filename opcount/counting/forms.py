@@ -16,17 +16,14 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
-from ..dynamics.newton_euler import derive_program, paper_terms
+from ..dynamics.newton_euler import paper_terms
 from ..dynamics.program import Program
-from ..errors import InvalidInputError
-from .ops import OpCount, dag_count, tree_counts
+from ..dynamics.programs import FORMS, PAPER_FORMS, check_form, form_program
+from .ops import ControllerCount, dag_count, tree_counts
+from .recursive import recursive_counts
 
 __all__ = ["FORMS", "PAPER_FORMS", "FORM_NOTES", "ControllerCount", "check_form", "form_program", "controller_counts"]
 
-FORMS = ("tree", "paper", "paper-terms", "cse", "central", "recursive")
-PAPER_FORMS = ("paper", "paper-terms")
 
 FORM_NOTES = {
     "paper": (
@@ -40,27 +37,6 @@ FORM_NOTES = {
 }
 
 
-@dataclass(frozen=True)
-class ControllerCount:
-    """Operations of one controller under a form."""
-
-    label: str  # "1".."N", or "central"
-    ops: OpCount
-    trig: int  # distinct sin/cos evaluations
-
-
-def check_form(form: str) -> str:
-    if form not in FORMS:
-        raise InvalidInputError(f"unknown form {form!r}; choose from {', '.join(FORMS)}")
-    return form
-
-
-def form_program(dof: int, form: str, control_law: bool = False) -> Program:
-    """The derived program whose quantities the controllers of `form` evaluate."""
-    check_form(form)
-    return derive_program(dof, "paper" if form in PAPER_FORMS else "correct", control_law)
-
-
 def _trig(program: Program, roots) -> int:
     return len(program.input_leaves(roots) & program.trig_inputs)
 
@@ -68,8 +44,6 @@ def _trig(program: Program, roots) -> int:
 def controller_counts(dof: int, form: str, control_law: bool = False) -> list[ControllerCount]:
     """Counts of every controller of `form` for the planar `dof`-R arm."""
     if form == "recursive":
-        from .recursive import recursive_counts  # late: recursive builds on this module
-
         return recursive_counts(dof, control_law)
     program = form_program(dof, form, control_law)
     if form == "central":

@@ -29,7 +29,9 @@ from ..dynamics.program import Program, Quantity
 
 __all__ = [
     "OpCount",
+    "ControllerCount",
     "count_ops",
+    "own_ops",
     "tree_counts",
     "dag_count",
     "occurrences",
@@ -72,6 +74,16 @@ def weighted_cost(count: int, weight: Real) -> Real:
     return count * weight
 
 
+@dataclass(frozen=True)
+class ControllerCount:
+    """Operations of one controller under a form."""
+
+    label: str  # "1".."N", or "central"
+    ops: OpCount
+    trig: int  # distinct sin/cos evaluations
+
+
+
 ZERO = OpCount()
 
 
@@ -103,8 +115,14 @@ def count_ops(expr: sp.Expr) -> OpCount:
     raise ValueError(f"unsupported operation {type(expr).__name__} in {expr}")
 
 
-def _own(qty: Quantity) -> OpCount:
-    return qty.own_ops
+def own_ops(qty: Quantity) -> OpCount:
+    """Operations of `qty.expr` itself, operands not inlined; cached on the quantity, which is
+    immutable, as a cached_property would be (the program stage knows nothing of counting)."""
+    cached = qty.__dict__.get("_own_ops")
+    if cached is None:
+        cached = count_ops(qty.expr)
+        qty.__dict__["_own_ops"] = cached
+    return cached
 
 
 def tree_counts(program: Program, free: Iterable[sp.Symbol] = ()) -> dict[sp.Symbol, OpCount]:
@@ -116,7 +134,7 @@ def tree_counts(program: Program, free: Iterable[sp.Symbol] = ()) -> dict[sp.Sym
         if qty.symbol in free:
             counts[qty.symbol] = ZERO
             continue
-        total = _own(qty)
+        total = own_ops(qty)
         for sym, times in qty.operands.items():
             if sym in counts:
                 total = total + counts[sym] * times
@@ -128,7 +146,7 @@ def dag_count(quantities: Iterable[Quantity]) -> OpCount:
     """Each quantity computed once: the sum of their own operations."""
     adds = mults = divs = 0
     for qty in quantities:
-        own = qty.own_ops
+        own = own_ops(qty)
         adds += own.adds
         mults += own.mults
         divs += own.divs

@@ -39,7 +39,7 @@ from ..dynamics.newton_euler import ArmSymbols, derive_program
 from ..dynamics.program import Program, Quantity
 from ..dynamics.signals import Signals
 from ..errors import OpcountError
-from .ops import OpCount, dag_count
+from .ops import ControllerCount, OpCount, dag_count
 
 __all__ = [
     "Step",
@@ -186,8 +186,6 @@ def recursive_scheme(dof: int, control_law: bool = False) -> RecursiveScheme:
 
 def recursive_counts(dof: int, control_law: bool = False):
     """`ControllerCount` of every K_i under the recursive form (what `controller_counts` returns)."""
-    from .forms import ControllerCount  # forms dispatches here; import late to avoid a cycle
-
     scheme = recursive_scheme(dof, control_law)
     return [ControllerCount(str(i), scheme.controller_ops(i), scheme.trig(i)) for i in range(1, dof + 1)]
 
@@ -198,8 +196,6 @@ def control_law_part(dof: int):
     Under the recursive split K_i computes u_i and nothing else of the control law, so
     every controller's part is the same: 4 additions and 2 multiplications.
     """
-    from .forms import ControllerCount
-
     scheme = recursive_scheme(dof, control_law=True)
     out = []
     for i in range(1, dof + 1):

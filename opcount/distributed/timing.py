@@ -27,19 +27,15 @@ import pandas as pd
 
 from ..analysis.analyze import check_cost_weight, check_cost_weights
 from ..counting.forms import FORMS, PAPER_FORMS, controller_counts
-from ..errors import InvalidInputError
-from .communication import Plan, Task, check_topology, communication_plan
+from .communication import Plan, Task, communication_plan
 
 __all__ = [
     "TimingModel",
     "TaskGraph",
     "TimingResult",
-    "TimingComparison",
     "task_graph",
     "time_plan",
     "time_form",
-    "compare_timing",
-    "timing_sweep",
     "CORRECT_FORMS",
 ]
 
@@ -321,116 +317,3 @@ def time_form(dof: int, form: str, model: TimingModel | None = None, topology: s
     if form == "central":  # one controller at node 1, the others only relay
         costs = costs + [0] * (dof - 1)
     return time_plan(plan, model, form, costs)
-
-
-@dataclass(frozen=True)
-class TimingComparison:
-    """Latency and period of every scheme for one arm, topology and timing model."""
-
-    dof: int
-    topology: str
-    control_law: bool
-    model: TimingModel
-    results: tuple[TimingResult, ...]
-    notes: tuple[str, ...] = ()
-    extra: dict = field(default_factory=dict)  # JSON-ready details (load balancing)
-
-    def is_correct(self, form: str) -> bool:
-        """Whether `form` computes the right torques (the paper's balance is exact up to N = 2)."""
-        return form not in PAPER_FORMS or self.dof <= 2
-
-    def correct(self) -> tuple[TimingResult, ...]:
-        return tuple(r for r in self.results if self.is_correct(r.form))
-
-    def _best(self, metric: str) -> str:
-        """The correct scheme(s) with the smallest `metric`, comma-separated when tied
-        ('paper-terms' is never eligible: its precomputed terms are not charged)."""
-        ok = [r for r in self.correct() if r.form != "paper-terms"]
-        low = min(getattr(r, metric) for r in ok)
-        return ", ".join(r.form for r in ok if getattr(r, metric) == low)
-
-    @property
-    def best_latency(self) -> str:
-        return self._best("latency")
-
-    @property
-    def best_period(self) -> str:
-        return self._best("period")
-
-    def to_pandas(self) -> pd.DataFrame:
-        """One row per scheme."""
-        rows = [{"form": r.form, **r.summary(), "correct": self.is_correct(r.form)} for r in self.results]
-        return pd.DataFrame(rows).astype(object)
-
-    def summary(self) -> dict:
-        return {"best_latency": self.best_latency, "best_period": self.best_period}
-
-    def to_dict(self) -> dict:
-        m = self.model
-        return {
-            "dof": self.dof,
-            "topology": self.topology,
-            "control_law": self.control_law,
-            "time_per_unit": m.time_per_unit,
-            "hop_latency": m.hop_latency,
-            "per_scalar": m.per_scalar,
-            "add_cost": m.add_cost,
-            "mul_cost": m.mul_cost,
-            "forms": [r.to_dict() for r in self.results],
-            **self.summary(),
-            **self.extra,
-            "notes": list(self.notes),
-        }
-
-
-def compare_timing(dof: int, model: TimingModel | None = None, topology: str = "chain",
-                   forms: Sequence[str] = FORMS, control_law: bool = False, balance: bool = True,
-                   exact: bool | None = None, time_limit: float = 60.0, progress=None) -> TimingComparison:
-    """Time every form in `forms`, plus (if `balance`) the load-balanced schedules for
-    period and for latency (`opcount.loadbalance`).
-
-    `exact` runs the MILP bound of the load balancer (default: for N <= 4), allowed
-    `time_limit` seconds; a bound stopped early is still a valid bound. `progress`, if given,
-    wraps the list of schemes to time (a progress bar).
-    """
-    model = model or TimingModel()
-    check_topology(topology)
-    if not forms:
-        raise InvalidInputError("no forms to compare")
-    steps = [("form", f) for f in forms] + ([("balance", o) for o in ("period", "latency")] if balance else [])
-    results, extra = [], {}
-    for kind, name in (progress(steps) if progress else steps):
-        if kind == "form":
-            results.append(time_form(dof, name, model, topology, control_law))
-            continue
-        from .loadbalance import balance as run_balance
-
-        b = run_balance(dof, model, topology, control_law, name, exact=exact, time_limit=time_limit)
-        results.append(b.timing)
-        extra[f"balanced_{name}"] = b.to_dict(include_timing=False)
-    notes = []
-    if dof >= 3 and any(f in PAPER_FORMS for f in forms):
-        notes.append("forms 'paper' and 'paper-terms' compute wrong torques for N >= 3; they are timed "
-                     "but never named best")
-    if "paper-terms" in forms:
-        notes.append("'paper-terms' is not charged for its precomputed terms, so its compute times are too low")
-    return TimingComparison(dof, topology, control_law, model, tuple(results), tuple(notes), extra)
-
-
-
-def timing_sweep(dof: int, hop_latencies: Sequence[Real], model: TimingModel | None = None,
-                 topology: str = "chain", forms: Sequence[str] = FORMS, control_law: bool = False,
-                 balance: bool = True, progress=None) -> pd.DataFrame:
-    """Latency and period of every scheme at each hop latency (long format).
-
-    Columns: hop_latency, form, latency, period. `progress`, if given, wraps the
-    iterable of hop latencies (a progress bar).
-    """
-    model = model or TimingModel()
-    rows = []
-    values = list(hop_latencies)
-    for h in (progress(values) if progress else values):
-        c = compare_timing(dof, model.replace(hop_latency=h), topology, forms, control_law, balance, exact=False)
-        rows += [{"hop_latency": c.model.hop_latency, "form": r.form, "latency": r.latency, "period": r.period}
-                 for r in c.results]
-    return pd.DataFrame(rows, columns=["hop_latency", "form", "latency", "period"])

@@ -14,10 +14,10 @@ from functools import lru_cache
 import numpy as np
 from sympy.printing.pycode import PythonCodePrinter
 
-from ..counting.forms import form_program
 from ..model.arm import check_vector
 from .newton_euler import ArmSymbols
 from .program import Program
+from .programs import form_program
 
 __all__ = ["compile_program", "inverse_dynamics", "control_torques", "mass_matrix", "bias_torques"]
 
@@ -62,7 +62,12 @@ def _vec(name: str, x, dof: int) -> list[float]:
 
 
 def inverse_dynamics(arm, q, qd, qdd, form: str = "tree", gravity: float | None = None) -> np.ndarray:
-    """tau = M(q) qdd + C(q, qd) + G(q) for `arm` from the program of `form`."""
+    """Joint torques tau = M(q) qdd + C(q, qd) + G(q) of `arm` from the derived program.
+
+    `form` picks the program: every form computes the correct Newton-Euler torques except
+    ``"paper"`` and ``"paper-terms"``, which evaluate the paper's incomplete moment balance
+    (wrong for N >= 3). `gravity` overrides the arm's.
+    """
     n = arm.dof
     f = compile_program(form_program(n, form))
     g = arm.gravity if gravity is None else gravity

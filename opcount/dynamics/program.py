@@ -33,13 +33,6 @@ class Quantity:
         return self.symbol.name
 
     @cached_property
-    def own_ops(self):
-        """Operations of `expr` itself, operands not inlined (see `opcount.counting`)."""
-        from ..counting.ops import count_ops
-
-        return count_ops(self.expr)
-
-    @cached_property
     def operands(self) -> Counter:
         """How often each symbol occurs as a leaf of `expr` (its tree multiplicity)."""
         counts: Counter = Counter()

@@ -114,17 +114,6 @@ class PlanarArm:
     def dof(self) -> int:
         return len(self.masses)
 
-    def inverse_dynamics(self, q, qd, qdd, form: str = "tree") -> np.ndarray:
-        """Joint torques tau = M(q) qdd + C(q, qd) + G(q) from the derived program.
-
-        `form` picks the program: every form computes the correct Newton-Euler
-        torques except ``"paper"`` and ``"paper-terms"``, which evaluate the paper's
-        incomplete moment balance (wrong for N >= 3).
-        """
-        from ..dynamics.evaluate import inverse_dynamics  # late import: keeps arm.py light
-
-        return inverse_dynamics(self, q, qd, qdd, form=form)
-
 
 def default_arm(dof: int) -> PlanarArm:
     """The paper's 3R arm for N = 3; otherwise 10 kg per link and lengths 5, 6, 5, 5, 6, 5, ... m."""

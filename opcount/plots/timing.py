@@ -1,6 +1,6 @@
 """Figure of latency and period against hop latency, one line per scheme (matplotlib, no pyplot).
 
-`timing_figure` draws the long table of `opcount.timing.timing_sweep`; `save_timing_figure`
+`timing_figure` draws the long table of `opcount.distributed.schedules.timing_sweep`; `save_timing_figure`
 renders it in the format the file name asks for and writes it atomically, so a crossover
 between schemes shows where it happens.
 """

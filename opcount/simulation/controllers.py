@@ -38,6 +38,7 @@ from typing import Any
 
 from ..counting.forms import controller_counts, form_program
 from ..counting.ops import OpCount, dag_count
+from ..counting.recursive import run_recursive_control
 from ..dynamics.evaluate import compile_program, mass_matrix
 from ..dynamics.program import Program
 from ..errors import InvalidInputError, OpcountError
@@ -342,6 +343,38 @@ def default_pid_gains(arm: PlanarArm, q_ref, kp) -> tuple[tuple[float, ...], tup
     return tuple(out_p), tuple(out_v), tuple(out_i)
 
 
+def recursive_law(arm, kp: Sequence[float], kv: Sequence[float], backend: str = "auto"):
+    """Eq. 4 under the recursive split as a `ControlLaw`.
+
+    ``backend="auto"`` compiles the generated C (once per N and process) and falls back to
+    `opcount.counting.recursive.run_recursive_control` in Python if that fails; returns
+    ``(law, reason or None)``.
+    """
+    from ..codegen.recursive import cached_recursive_library  # the C compiler only when asked
+
+    n = arm.dof
+    kp, kv = [float(x) for x in kp], [float(x) for x in kv]
+    reason = None
+    if backend != "python":
+        try:
+            lib = cached_recursive_library(n)
+            p, k = lib.params(arm, kp, kv)
+
+            def joints(q, qd, q_des, qd_des, qdd_des):
+                return lib.control(p, k, q, qd, q_des, qd_des, qdd_des)
+
+            return ControlLaw("recursive", "c", lambda i, *x: joints(*x)[i - 1], joints, joints, (lib, p, k)), None
+        except OpcountError as exc:
+            if backend == "c":
+                raise
+            reason = str(exc)
+
+    def py_joints(q, qd, q_des, qd_des, qdd_des):
+        return run_recursive_control(arm, q, qd, q_des, qd_des, qdd_des, kp, kv).tolist()
+
+    return ControlLaw("recursive", "python", lambda i, *x: py_joints(*x)[i - 1], py_joints, py_joints), reason
+
+
 def make_controller(name: str, arm: PlanarArm, kp, kv, pid_gains=None, backend: str = "auto"):
     """Build controller `name`; returns (controller, note or None about a Python fallback)."""
     if name == "pid":
@@ -349,8 +382,6 @@ def make_controller(name: str, arm: PlanarArm, kp, kv, pid_gains=None, backend: 
             raise InvalidInputError("pid needs gains (see default_pid_gains)")
         return PIDController(*map(tuple, pid_gains)), None
     if name == "recursive":
-        from ..codegen.recursive import recursive_law
-
         law, reason = recursive_law(arm, kp, kv, backend)
         return ModelBasedController(name, law, True, arm.dof), reason
     if name not in CONTROLLERS:
