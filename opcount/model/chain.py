@@ -1,0 +1,304 @@
+"""Serial chains of revolute and prismatic joints: placements, axes and inertias.
+
+A `Chain` is N joints in series from a fixed base. Joint i sits in frame i-1 at a
+fixed placement (rotation, translation); its motion (a rotation about `axis` for
+'R', a translation along it for 'P') gives frame i, to which link i is attached::
+
+    base (frame 0) --placement 1--> joint 1 --q1--> frame 1 (link 1)
+                   --placement 2--> joint 2 --q2--> frame 2 (link 2) ...
+
+Every vector of a joint (axis, centre of mass) and its inertia are expressed in
+the joint's own frame i. All numbers are plain floats in tuples, so a chain is
+immutable and hashable (derivations cache on it).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from opcount.errors import InvalidInputError, shown
+
+__all__ = [
+    "Joint",
+    "Chain",
+    "INERTIAL_NAMES",
+    "STANDARD_GRAVITY_VECTOR",
+    "rot_x",
+    "rot_z",
+    "rpy_matrix",
+    "planar_chain",
+    "planar_inertia_family",
+    "spatial_family",
+]
+
+#: Order of the 10 inertial parameters of a link (first moments and inertia about the frame origin).
+INERTIAL_NAMES = ("m", "mx", "my", "mz", "XX", "XY", "XZ", "YY", "YZ", "ZZ")
+STANDARD_GRAVITY_VECTOR = (0.0, 0.0, -9.81)
+
+_AXIS_TOL = 1e-6
+_ROT_TOL = 1e-6
+_INERTIA_TOL = 1e-9
+
+
+def _floats(what: str, value, shape: tuple[int, ...]) -> np.ndarray:
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError, OverflowError):
+        raise InvalidInputError(f"{what} must be numbers of shape {shape}, got {shown(value)}") from None
+    if arr.shape != shape:
+        raise InvalidInputError(f"{what} must have shape {shape}, got {arr.shape}")
+    if not np.isfinite(arr).all():
+        raise InvalidInputError(f"{what} has a NaN or infinite entry: {shown(arr.tolist())}")
+    return arr
+
+
+def _tup(arr: np.ndarray):
+    return tuple(map(tuple, arr.tolist())) if arr.ndim == 2 else tuple(arr.tolist())
+
+
+def check_inertia(what: str, inertia: np.ndarray, tol: float = _INERTIA_TOL) -> None:
+    """Refuse a rotational inertia that no body can have (one line)."""
+    scale = max(1.0, float(np.abs(inertia).max()))
+    if not np.allclose(inertia, inertia.T, rtol=0, atol=tol * scale):
+        raise InvalidInputError(f"{what} is not symmetric: {shown(inertia.tolist(), 80)}")
+    eig = np.linalg.eigvalsh((inertia + inertia.T) / 2)
+    if eig.min() < -tol * scale:
+        raise InvalidInputError(f"{what} is not positive semi-definite (eigenvalue {eig.min():.3g})")
+    # Principal moments of a real body obey the triangle inequality (A + B >= C).
+    if eig[0] + eig[1] < eig[2] - tol * scale:
+        raise InvalidInputError(
+            f"{what} violates the triangle inequality of principal moments ({eig[0]:.3g} + {eig[1]:.3g} < {eig[2]:.3g})"
+        )
+
+
+@dataclass(frozen=True)
+class Joint:
+    """One joint and the link it moves.
+
+    Parameters
+    ----------
+    name : str
+    kind : {'R', 'P'}
+        Revolute (q is an angle about `axis`) or prismatic (q is a distance along it).
+    axis : 3 floats
+        Unit axis in the joint's own frame; normalised if within 1e-6 of unit length.
+    rotation, translation : 3x3 and 3 floats
+        Placement of the joint frame in the previous frame at q = 0 (orthonormal rotation).
+    mass : float
+        Mass of the child link, >= 0.
+    com : 3 floats
+        Centre of mass of the child link in the joint frame.
+    inertia : 3x3 floats
+        Rotational inertia about the centre of mass, joint-frame axes.
+    viscous, coulomb, armature : float
+        Joint friction and rotor inertia; 0 means "not modelled".
+    """
+
+    name: str
+    kind: str
+    axis: tuple[float, float, float] = (0.0, 0.0, 1.0)
+    rotation: tuple = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
+    translation: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    mass: float = 0.0
+    com: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    inertia: tuple = ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+    viscous: float = 0.0
+    coulomb: float = 0.0
+    armature: float = 0.0
+
+    def __post_init__(self) -> None:
+        name = str(self.name)
+        if self.kind not in ("R", "P"):
+            raise InvalidInputError(f"joint {name}: kind must be 'R' or 'P', got {shown(self.kind)}")
+        axis = _floats(f"joint {name}: axis", self.axis, (3,))
+        norm = float(np.linalg.norm(axis))
+        if abs(norm - 1.0) > _AXIS_TOL:
+            raise InvalidInputError(f"joint {name}: axis must be a unit vector, got norm {norm:.9g}")
+        rot = _floats(f"joint {name}: rotation", self.rotation, (3, 3))
+        if not np.allclose(rot.T @ rot, np.eye(3), rtol=0, atol=_ROT_TOL) or np.linalg.det(rot) < 0:
+            raise InvalidInputError(f"joint {name}: rotation is not a proper orthonormal matrix")
+        trans = _floats(f"joint {name}: translation", self.translation, (3,))
+        mass = float(_floats(f"joint {name}: mass", self.mass, ()))
+        if mass < 0:
+            raise InvalidInputError(f"joint {name}: mass must be >= 0, got {mass!r}")
+        com = _floats(f"joint {name}: centre of mass", self.com, (3,))
+        inertia = _floats(f"joint {name}: inertia", self.inertia, (3, 3))
+        check_inertia(f"joint {name}: inertia", inertia)
+        friction = {}
+        for key in ("viscous", "coulomb", "armature"):
+            v = float(_floats(f"joint {name}: {key}", getattr(self, key), ()))
+            if v < 0:
+                raise InvalidInputError(f"joint {name}: {key} must be >= 0, got {v!r}")
+            friction[key] = v
+        set_ = object.__setattr__
+        set_(self, "name", name)
+        set_(self, "axis", _tup(axis / norm))
+        set_(self, "rotation", _tup(rot))
+        set_(self, "translation", _tup(trans))
+        set_(self, "mass", mass)
+        set_(self, "com", _tup(com))
+        set_(self, "inertia", _tup((inertia + inertia.T) / 2))
+        for key, v in friction.items():
+            set_(self, key, v)
+
+    def inertial_parameters(self) -> tuple[float, ...]:
+        """The 10 parameters linear in the dynamics, in `INERTIAL_NAMES` order:
+        m, m c (3), and I_o = I_c + m (|c|^2 E - c c^T) as xx, xy, xz, yy, yz, zz."""
+        m = self.mass
+        c = np.array(self.com)
+        i_o = np.array(self.inertia) + m * (c @ c * np.eye(3) - np.outer(c, c))
+        h = m * c
+        return (m, *h.tolist(), i_o[0, 0], i_o[0, 1], i_o[0, 2], i_o[1, 1], i_o[1, 2], i_o[2, 2])
+
+
+@dataclass(frozen=True)
+class Chain:
+    """N joints in series from a fixed base.
+
+    Parameters
+    ----------
+    joints : sequence of Joint
+    gravity : 3 floats
+        Gravitational acceleration in the base frame (default (0, 0, -9.81)).
+    name : str
+    notes : tuple of str
+        What a loader merged, assumed or dropped (e.g. a link without ``<inertial>``).
+    """
+
+    joints: tuple[Joint, ...]
+    gravity: tuple[float, float, float] = STANDARD_GRAVITY_VECTOR
+    name: str = "chain"
+    notes: tuple[str, ...] = field(default=(), compare=False)
+
+    def __post_init__(self) -> None:
+        joints = tuple(self.joints)
+        if not joints:
+            raise InvalidInputError(f"chain {self.name}: needs at least one joint")
+        if not all(isinstance(j, Joint) for j in joints):
+            raise InvalidInputError(f"chain {self.name}: joints must be Joint objects")
+        names = [j.name for j in joints]
+        if len(set(names)) != len(names):
+            raise InvalidInputError(f"chain {self.name}: joint names repeat: {names}")
+        object.__setattr__(self, "joints", joints)
+        object.__setattr__(self, "gravity", _tup(_floats(f"chain {self.name}: gravity", self.gravity, (3,))))
+        object.__setattr__(self, "name", str(self.name))
+        object.__setattr__(self, "notes", tuple(str(n) for n in self.notes))
+
+    @property
+    def dof(self) -> int:
+        return len(self.joints)
+
+    def inertial_parameters(self) -> tuple[tuple[float, ...], ...]:
+        """Per link, the 10 parameters of `Joint.inertial_parameters`."""
+        return tuple(j.inertial_parameters() for j in self.joints)
+
+
+# --- small rotation helpers (shared by the loaders) ---------------------------------------
+
+
+def rot_x(angle: float) -> np.ndarray:
+    c, s = math.cos(angle), math.sin(angle)
+    return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
+
+
+def rot_y(angle: float) -> np.ndarray:
+    c, s = math.cos(angle), math.sin(angle)
+    return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
+
+
+def rot_z(angle: float) -> np.ndarray:
+    c, s = math.cos(angle), math.sin(angle)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def rpy_matrix(roll: float, pitch: float, yaw: float) -> np.ndarray:
+    """URDF's fixed-axis roll-pitch-yaw: R = Rz(yaw) Ry(pitch) Rx(roll)."""
+    return rot_z(yaw) @ rot_y(pitch) @ rot_x(roll)
+
+
+# --- factories ----------------------------------------------------------------------------
+
+
+def planar_chain(masses: Sequence[float], lengths: Sequence[float], gravity: float = 9.81) -> Chain:
+    """The paper's planar N-R arm as a chain::
+
+            y
+            ^        m2 o
+            |   l2  /
+            |  m1 o'          joint i revolute about z; link i's point mass m_i
+            | l1 /            at x = l_i of frame i, where joint i+1 sits;
+            o---------> x     gravity `gravity` along -y
+
+    Parameters
+    ----------
+    masses, lengths : sequences of float
+        One mass (kg) and one length (m) per link, as `opcount.PlanarArm`.
+    gravity : float
+        Magnitude along -y of the base frame.
+    """
+    from opcount.arm import PlanarArm  # the one validation of planar parameters
+
+    arm = PlanarArm(masses, lengths, gravity)
+    joints = []
+    for k, (m, l) in enumerate(zip(arm.masses, arm.lengths)):
+        prev = arm.lengths[k - 1] if k else 0.0
+        joints.append(Joint(f"joint{k + 1}", "R", translation=(prev, 0.0, 0.0), mass=m, com=(l, 0.0, 0.0)))
+    return Chain(tuple(joints), gravity=(0.0, -arm.gravity, 0.0), name=f"planar {arm.dof}R point masses")
+
+
+def planar_inertia_family(n: int, lengths: Sequence[float] | None = None) -> Chain:
+    """Planar n-R arm whose links have full (generic, non-zero) inertial parameters::
+
+        o--l1--o--l2--o-- ... (joints about z, link i from joint i to joint i+1 along x)
+
+    Geometry is numeric: unit lengths unless `lengths` is given (derive with
+    ``symbolic_geometry=True`` to count with symbolic lengths, as the sweeps do).
+    Every link gets a generic mass, an off-axis centre of mass and a full inertia
+    so that no inertial parameter is zero; gravity is along -y.
+    """
+    from opcount.arm import check_dof
+
+    n = check_dof(n)
+    lengths = [1.0] * n if lengths is None else [float(x) for x in lengths]
+    if len(lengths) != n:
+        raise InvalidInputError(f"need {n} lengths, got {len(lengths)}")
+    joints = [
+        Joint(f"joint{k + 1}", "R", translation=(lengths[k - 1] if k else 0.0, 0.0, 0.0), **_generic_link(k))
+        for k in range(n)
+    ]
+    return Chain(tuple(joints), gravity=(0.0, -9.81, 0.0), name=f"planar {n}R full inertia")
+
+
+def spatial_family(n: int) -> Chain:
+    """Generic spatial n-R arm in modified DH with twists alternating +pi/2, -pi/2::
+
+        alpha_{i-1} = 0 for i = 1, else (+pi/2 if i is even else -pi/2)
+        a_{i-1} = 0.1 (0 for i = 1),  d_i = 0.2,  theta offsets 0
+
+    so every joint axis is perpendicular to the previous one and every link has
+    both an offset and a length; each link has full generic inertial parameters.
+    Gravity is (0, 0, -9.81).
+    """
+    from opcount.arm import check_dof
+    from opcount.model.dh import chain_from_dh
+
+    n = check_dof(n)
+    rows = []
+    for k in range(n):
+        alpha = 0.0 if k == 0 else (math.pi / 2 if k % 2 else -math.pi / 2)
+        link = _generic_link(k)
+        rows.append(dict(type="R", alpha=alpha, a=0.0 if k == 0 else 0.1, d=0.2, theta=0.0,
+                         mass=link["mass"], com=list(link["com"]), inertia=[list(r) for r in link["inertia"]]))
+    return chain_from_dh(rows, convention="modified", name=f"spatial {n}R")
+
+
+def _generic_link(k: int) -> dict:
+    # Deterministic, distinct per link, physically valid (diagonal-dominant inertia).
+    m = 1.0 + 0.1 * (k % 7)
+    com = (0.3 + 0.01 * k, 0.02 + 0.001 * (k % 5), -0.03 + 0.002 * (k % 3))
+    inertia = ((0.05, 0.001, -0.002), (0.001, 0.04, 0.003), (-0.002, 0.003, 0.03 + 0.001 * (k % 4)))
+    return dict(mass=m, com=com, inertia=inertia)

@@ -1,0 +1,196 @@
+"""Chains from Denavit-Hartenberg tables (standard and modified) and TOML files.
+
+Each row describes joint i: ``type`` ('R'/'P'), ``alpha``, ``a``, ``d``, ``theta``
+(theta and d are offsets: the joint variable is added to theta for 'R', to d
+for 'P'), optionally ``mass``, ``com`` [3], ``inertia`` (6 values xx, xy, xz,
+yy, yz, zz or 3x3, about the centre of mass), ``viscous``, ``coulomb``,
+``armature`` and ``name``. ``com`` and ``inertia`` are given in DH frame i, the
+frame of link i in the chosen convention.
+
+Modified (Craig, Khalil-Kleinfinger), row i holds alpha_{i-1}, a_{i-1}, theta_i, d_i::
+
+    T_{i-1,i} = RotX(alpha_{i-1}) TransX(a_{i-1}) RotZ(theta_i + q_i) TransZ(d_i)
+
+The joint moves about/along z of frame i, so frame i is the chain's joint frame
+and the placement is everything before the joint variable.
+
+Standard (Denavit-Hartenberg), row i holds theta_i, d_i, a_i, alpha_i::
+
+    T_{i-1,i} = RotZ(theta_i + q_i) TransZ(d_i) TransX(a_i) RotX(alpha_i)
+
+Here joint i turns about z_{i-1}, and frame i sits at the far end of link i. The
+chain's joint frame i is therefore frame i-1 after RotZ(theta_i + q_i) TransZ(d_i);
+the trailing TransX(a_i) RotX(alpha_i) is constant in that frame, so it is moved
+into the placement of joint i+1 (and into the link's com and inertia, which the
+row gives in DH frame i). The last row's trailing transform only places the tool
+frame; it still carries link N's inertia.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import tomllib
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+
+import numpy as np
+
+from opcount.errors import InvalidInputError, shown
+from opcount.model.chain import STANDARD_GRAVITY_VECTOR, Chain, Joint, rot_x, rot_z
+
+__all__ = ["CONVENTIONS", "chain_from_dh", "load_dh_toml"]
+
+CONVENTIONS = ("standard", "modified")
+_REQUIRED = ("type", "alpha", "a", "d", "theta")
+_OPTIONAL = ("mass", "com", "inertia", "viscous", "coulomb", "armature", "name")
+_MAX_BYTES = 1 << 20
+
+
+def _number(where: str, key: str, value) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
+        raise InvalidInputError(f"{where}: '{key}' must be a number, got {shown(value)}")
+    x = float(value)
+    if not math.isfinite(x):
+        raise InvalidInputError(f"{where}: '{key}' must be finite, got {value!r}")
+    return x
+
+
+def _inertia(where: str, value) -> np.ndarray:
+    arr = np.asarray(value, dtype=object)
+    if arr.shape == (6,):
+        xx, xy, xz, yy, yz, zz = (_number(where, "inertia", v) for v in arr)
+        return np.array([[xx, xy, xz], [xy, yy, yz], [xz, yz, zz]])
+    if arr.shape == (3, 3):
+        return np.array([[_number(where, "inertia", v) for v in row] for row in arr])
+    raise InvalidInputError(f"{where}: 'inertia' must be 6 numbers (xx, xy, xz, yy, yz, zz) or 3x3")
+
+
+def chain_from_dh(
+    rows: Sequence[Mapping],
+    convention: str = "standard",
+    gravity: Sequence[float] = STANDARD_GRAVITY_VECTOR,
+    name: str = "dh chain",
+) -> Chain:
+    """Build a `Chain` from DH rows.
+
+    Parameters
+    ----------
+    rows : sequence of mappings
+        One per joint, keys as in the module docstring; unknown keys are refused.
+    convention : {"standard", "modified"}
+    gravity : 3 floats
+        Base-frame gravitational acceleration.
+    name : str
+
+    Returns
+    -------
+    Chain
+    """
+    if convention not in CONVENTIONS:
+        raise InvalidInputError(f"unknown DH convention {shown(convention)}; choose from {CONVENTIONS}")
+    if isinstance(rows, (str, bytes, Mapping)) or not isinstance(rows, Sequence) or not rows:
+        raise InvalidInputError("DH table must be a non-empty list of rows")
+    parsed = []
+    for k, row in enumerate(rows, start=1):
+        where = f"DH row {k}"
+        if not isinstance(row, Mapping):
+            raise InvalidInputError(f"{where}: must be a table of keys, got {shown(row)}")
+        unknown = sorted(set(row) - set(_REQUIRED) - set(_OPTIONAL))
+        if unknown:
+            raise InvalidInputError(f"{where}: unknown keys {unknown}; allowed {list(_REQUIRED + _OPTIONAL)}")
+        missing = [key for key in _REQUIRED if key not in row]
+        if missing:
+            raise InvalidInputError(f"{where}: missing {missing}")
+        if row["type"] not in ("R", "P"):
+            raise InvalidInputError(f"{where}: 'type' must be 'R' or 'P', got {shown(row['type'])}")
+        p = {key: _number(where, key, row[key]) for key in ("alpha", "a", "d", "theta")}
+        p["type"] = row["type"]
+        p["name"] = str(row.get("name", f"joint{k}"))
+        p["mass"] = _number(where, "mass", row.get("mass", 0.0))
+        com = row.get("com", (0.0, 0.0, 0.0))
+        if isinstance(com, (str, bytes)) or not isinstance(com, Sequence) or len(com) != 3:
+            raise InvalidInputError(f"{where}: 'com' must be 3 numbers")
+        p["com"] = np.array([_number(where, "com", v) for v in com])
+        p["inertia"] = _inertia(where, row["inertia"]) if "inertia" in row else np.zeros((3, 3))
+        for key in ("viscous", "coulomb", "armature"):
+            p[key] = _number(where, key, row.get(key, 0.0))
+        parsed.append(p)
+
+    joints = []
+    # Standard DH: the trailing transform of the previous row, carried into this placement.
+    carry_r, carry_p = np.eye(3), np.zeros(3)
+    for p in parsed:
+        if convention == "modified":
+            r_pre = rot_x(p["alpha"])
+            p_pre = np.array([p["a"], 0.0, 0.0])
+            # com/inertia are in frame i, which is the joint frame: nothing to move.
+            link_r, link_p = np.eye(3), np.zeros(3)
+        else:
+            r_pre, p_pre = carry_r, carry_p
+            link_r, link_p = rot_x(p["alpha"]), np.array([p["a"], 0.0, 0.0])  # frame i in joint frame i
+            carry_r, carry_p = link_r, link_p
+        # Then RotZ(theta) TransZ(d): the offsets, before the joint variable.
+        rotation = r_pre @ rot_z(p["theta"])
+        translation = p_pre + rotation @ np.array([0.0, 0.0, p["d"]])
+        joints.append(
+            Joint(
+                p["name"], p["type"], axis=(0.0, 0.0, 1.0), rotation=rotation, translation=translation,
+                mass=p["mass"], com=link_r @ p["com"] + link_p, inertia=link_r @ p["inertia"] @ link_r.T,
+                viscous=p["viscous"], coulomb=p["coulomb"], armature=p["armature"],
+            )
+        )
+    return Chain(tuple(joints), gravity=tuple(gravity), name=name)
+
+
+def load_dh_toml(path: str | os.PathLike) -> Chain:
+    """Read a DH chain from TOML.
+
+    Example::
+
+        name = "puma560"
+        convention = "modified"        # or "standard" (the default)
+        gravity = [0, 0, -9.81]        # optional
+        [[joint]]
+        type = "R"
+        alpha = 0.0
+        a = 0.0
+        d = 0.0
+        theta = 0.0
+        mass = 1.0                     # optional, as com, inertia, viscous, coulomb, armature
+    """
+    if not isinstance(path, (str, os.PathLike)) or not str(path).strip():
+        raise InvalidInputError(f"DH file: no file name given ({path!r})")
+    path = Path(path)
+    try:
+        if path.exists() and not path.is_dir() and not path.is_file():
+            raise InvalidInputError(f"DH file {path} is not a regular file")
+        if path.is_file() and path.stat().st_size > _MAX_BYTES:
+            raise InvalidInputError(f"DH file {path} is larger than {_MAX_BYTES} bytes")
+        with path.open("rb") as fh:
+            data = tomllib.load(fh)
+    except FileNotFoundError:
+        raise InvalidInputError(f"DH file not found: {path}") from None
+    except IsADirectoryError:
+        raise InvalidInputError(f"DH file is a directory: {path}") from None
+    except RecursionError:
+        raise InvalidInputError(f"DH file {path} is nested too deeply") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise InvalidInputError(f"DH file {path} is not valid TOML: {exc}") from None
+    except UnicodeDecodeError:
+        raise InvalidInputError(f"DH file {path} is not valid TOML: not UTF-8 text") from None
+    except OSError as exc:
+        raise InvalidInputError(f"cannot read DH file {path}: {exc.strerror}") from None
+    unknown = sorted(set(data) - {"name", "convention", "gravity", "joint"})
+    if unknown:
+        raise InvalidInputError(f"DH file {path}: unknown keys {unknown}")
+    if "joint" not in data:
+        raise InvalidInputError(f"DH file {path}: no [[joint]] rows")
+    gravity = data.get("gravity", STANDARD_GRAVITY_VECTOR)
+    if not isinstance(gravity, list) or len(gravity) != 3:
+        raise InvalidInputError(f"DH file {path}: 'gravity' must be 3 numbers")
+    gravity = [_number(f"DH file {path}", "gravity", g) for g in gravity]
+    return chain_from_dh(
+        data["joint"], convention=data.get("convention", "standard"), gravity=gravity,
+        name=str(data.get("name", path.stem)),
+    )
