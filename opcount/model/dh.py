@@ -187,7 +187,7 @@ def load_dh_toml(path: str | os.PathLike) -> Chain:
     if "joint" not in data:
         raise InvalidInputError(f"DH file {path}: no [[joint]] rows")
     gravity = data.get("gravity", STANDARD_GRAVITY_VECTOR)
-    if not isinstance(gravity, list) or len(gravity) != 3:
+    if not isinstance(gravity, (list, tuple)) or len(gravity) != 3:
         raise InvalidInputError(f"DH file {path}: 'gravity' must be 3 numbers")
     gravity = [_number(f"DH file {path}", "gravity", g) for g in gravity]
     return chain_from_dh(
