@@ -148,7 +148,9 @@ def test_fixed_joints_merge_like_pinocchio(tmp_path):
     rng = np.random.default_rng(1)
     q, qd, qdd = rng.normal(size=(3, 3))
     # Pinocchio's continuous joint takes (cos q, sin q) as its configuration.
-    q_pin = np.concatenate([[math.cos(x), math.sin(x)] if model.joints[k + 1].nq == 2 else [x] for k, x in enumerate(q)])
+    q_pin = np.concatenate(
+        [[math.cos(x), math.sin(x)] if model.joints[k + 1].nq == 2 else [x] for k, x in enumerate(q)]
+    )
     expected = pin.rnea(model, model.createData(), q_pin, qd, qdd)
     np.testing.assert_allclose(chain_inverse_dynamics(chain, q, qd, qdd), expected, atol=1e-9)
 

@@ -322,6 +322,16 @@ def test_program_shape():
     assert all(1 <= qty.link <= 2 and qty.description for qty in p.quantities)
 
 
+def test_quantity_names_are_unique():
+    rng = np.random.default_rng(2)
+    joints = [Joint(f"j{k}", "RP"[k % 2], axis=(0.6, 0.8, 0.0), translation=rng.normal(size=3), mass=1.0)
+              for k in range(12)]
+    for chain in (spatial_family(12), Chain(tuple(joints))):
+        for flags in ({}, dict(symbolic_geometry=True, control_law=True)):
+            names = [qty.name for qty in derive_chain_program(chain, **flags).quantities]
+            assert len(names) == len(set(names))
+
+
 def test_snapping_reports_the_largest_deviation():
     d = derive_chain(chain_from_dh([dict(type="R", alpha=math.pi / 2, a=0, d=0, theta=0, mass=1)] * 2,
                                    convention="modified"))

@@ -171,7 +171,9 @@ def chain_from_urdf(
             raise InvalidInputError(f"URDF file {path}: joint {j.name} is {j.type}; only revolute, continuous, "
                                     "prismatic and fixed joints can form a serial chain")
         if j.mimic is not None:
-            raise InvalidInputError(f"URDF file {path}: joint {j.name} mimics {j.mimic.joint}; mimic joints are not supported")
+            raise InvalidInputError(
+                f"URDF file {path}: joint {j.name} mimics {j.mimic.joint}; mimic joints are not supported"
+            )
 
     on_chain = {base} | {j.child for j in path_joints}
     notes: list[str] = []
