@@ -11,10 +11,12 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import opcount
+from opcount import inverse_dynamics
 from opcount.dynamics.spatial import chain_inverse_dynamics
 from opcount.errors import InvalidInputError
-from opcount.model.chain import Chain, Joint, planar_chain, planar_inertia_family, spatial_family
+from opcount.model.chain import Chain, Joint, planar_chain
 from opcount.model.dh import chain_from_dh, load_dh_toml
+from opcount.model.families import planar_inertia_family, spatial_family
 from opcount.model.urdf import chain_from_urdf
 
 ROBOTS = Path(sysconfig.get_paths()["purelib"]) / "cmeel.prefix" / "share" / "example-robot-data" / "robots"
@@ -92,7 +94,7 @@ def test_planar_chain_gives_the_planar_programs_torques(n, seed):
     masses, lengths = rng.uniform(0.5, 10, n), rng.uniform(0.5, 6, n)
     q, qd, qdd = rng.normal(size=(3, n))
     arm = opcount.PlanarArm(masses, lengths, 9.81)
-    expected = arm.inverse_dynamics(q, qd, qdd)
+    expected = inverse_dynamics(arm, q, qd, qdd)
     ours = chain_inverse_dynamics(planar_chain(masses, lengths, 9.81), q, qd, qdd)
     np.testing.assert_allclose(ours, expected, rtol=0, atol=1e-9 * max(1.0, np.abs(expected).max()))
 

@@ -17,13 +17,14 @@ import sympy as sp
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from opcount.counting import dag_count
+from opcount.counting.ops import dag_count
+from opcount.dynamics.newton_euler import ArmSymbols
 from opcount.dynamics.numeric import evaluate_program
 from opcount.dynamics.spatial import chain_inverse_dynamics, derive_chain, derive_chain_program
-from opcount.model.chain import Chain, Joint, planar_inertia_family, spatial_family
+from opcount.model.chain import Chain, Joint
 from opcount.model.dh import chain_from_dh
+from opcount.model.families import planar_inertia_family, spatial_family
 from opcount.model.urdf import chain_from_urdf
-from opcount.newton_euler import ArmSymbols
 
 ROBOTS = Path(sysconfig.get_paths()["purelib"]) / "cmeel.prefix" / "share" / "example-robot-data" / "robots"
 DATA = Path(__file__).parent / "data"

@@ -15,8 +15,8 @@ import numpy as np
 import sympy as sp
 from sympy.printing.pycode import PythonCodePrinter
 
-from opcount.errors import InvalidInputError
-from opcount.program import Program
+from ..errors import InvalidInputError
+from .program import Program
 
 __all__ = ["compile_inputs_function", "evaluate_program"]
 

@@ -49,10 +49,12 @@ from functools import lru_cache
 import numpy as np
 import sympy as sp
 
-from opcount.errors import InvalidInputError
-from opcount.model.chain import INERTIAL_NAMES, Chain
-from opcount.newton_euler import ArmSymbols
-from opcount.program import Program, Quantity
+from ..errors import InvalidInputError
+from ..model.arm import check_vector
+from ..model.chain import INERTIAL_NAMES, Chain
+from .newton_euler import ArmSymbols
+from .numeric import evaluate_program
+from .program import Program, Quantity
 
 __all__ = [
     "ChainDerivation",
@@ -410,8 +412,6 @@ def chain_inverse_dynamics(chain: Chain, q, qd, qdd, *, numeric_inertia: bool = 
 
     Coulomb friction uses sign(qd_i) (0 at rest).
     """
-    from opcount.arm import check_vector
-    from opcount.dynamics.numeric import evaluate_program
 
     n = chain.dof
     q, qd, qdd = (np.array(check_vector(name, x, n)) for name, x in (("q", q), ("qd", qd), ("qdd", qdd)))

@@ -36,8 +36,8 @@ from pathlib import Path
 
 import numpy as np
 
-from opcount.errors import InvalidInputError, shown
-from opcount.model.chain import STANDARD_GRAVITY_VECTOR, Chain, Joint, rot_x, rot_z
+from ..errors import InvalidInputError, shown
+from .chain import STANDARD_GRAVITY_VECTOR, Chain, Joint, rot_x, rot_z
 
 __all__ = ["CONVENTIONS", "chain_from_dh", "load_dh_toml"]
 

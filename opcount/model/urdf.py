@@ -22,8 +22,8 @@ from pathlib import Path
 import numpy as np
 from lxml import etree
 
-from opcount.errors import InvalidInputError, shown
-from opcount.model.chain import STANDARD_GRAVITY_VECTOR, Chain, Joint
+from ..errors import InvalidInputError, shown
+from .chain import STANDARD_GRAVITY_VECTOR, Chain, Joint
 
 __all__ = ["chain_from_urdf"]
 
