@@ -616,3 +616,40 @@ def test_load_folder_of_the_recursive_form(tmp_path):
     (tmp_path / "other" / "a.c").write_text("int x;\n")
     with pytest.raises(InvalidInputError, match="declares no opc_inputs"):
         load_folder(tmp_path / "other")
+
+
+# --- the PID loop in C (opcount.simulation.pidloop) against the Python step ----------------------
+
+
+@pytest.mark.parametrize("ts, td, e0", [
+    (21e-6, 21e-6, 0.05),   # the default: T_d = T_s = its own cost, one RK4 step per sample
+    (1e-3, 3.5e-3, 0.05),   # T_d > T_s: several torques in flight; diverges (a delay of 3.5 periods)
+    (1e-3, 2e-4, 0.0),      # T_d < T_s: two segments per period, several RK4 steps each
+    (1e-3, 0.0, 0.02),
+])
+def test_pid_c_loop_equals_the_python_step(ts, td, e0):
+    from opcount.simulation.controllers import PIDController
+    from opcount.simulation.plant import make_plant
+    from opcount.simulation.simulate import _plant_step, _run
+
+    s = default_scenario(duration=0.2, initial_error=e0)
+    gains = s.resolved_pid_gains()
+    plant = make_plant(s.arm, "c")
+    h = _plant_step("pid", s, gains, 1e-4)
+    slow = _run(PIDController(*gains), plant, s, ts, td, h, 1.0, None)
+    fast = _run(PIDController(*gains, backend="c"), plant, s, ts, td, h, 1.0, None)
+    for a, b in zip(slow[:3], fast[:3]):  # times, states, torques
+        assert a.shape == b.shape
+        np.testing.assert_allclose(b, a, rtol=1e-12, atol=1e-12)
+    assert fast[3:] == slow[3:]  # the same divergence message (or None) and number of samples
+    if td == 3.5e-3:
+        assert slow[3] is not None and slow[3].startswith("error above 1 rad")
+
+
+def test_pid_runs_in_c_by_default_and_in_python_on_request():
+    r = simulate(default_scenario(duration=0.01), ["pid"])
+    assert r.run("pid").backend == "c"
+    p = simulate(default_scenario(duration=0.01), ["pid"], backend="python")
+    assert p.run("pid").backend == "python"
+    # different plants (C and Python RK4), the same law: equal to rounding
+    np.testing.assert_allclose(r.run("pid").q, p.run("pid").q, rtol=1e-9, atol=1e-12)

@@ -32,7 +32,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from functools import lru_cache
 from typing import Any
 
@@ -297,7 +297,11 @@ class ModelBasedController:
 class PIDController:
     """Independent-joint PID: tau_i = kp_i e_i + kv_i ed_i + ki_i I_i, e = q_des - q,
     ed = qd_des - qd, I_i += dt e_i (rectangle rule, updated before use). Gains in N m/rad,
-    N m s/rad, N m/(rad s). Memory: the integrals."""
+    N m s/rad, N m/(rad s). Memory: the integrals.
+
+    ``backend="c"``: the simulation runs this law, the event loop and the plant in one compiled
+    function (`opcount.simulation.pidloop`, equal to this Python step to rounding); calling the
+    object still steps it in Python."""
 
     kp: tuple[float, ...]
     kv: tuple[float, ...]
@@ -347,7 +351,18 @@ def make_controller(name: str, arm: PlanarArm, kp, kv, pid_gains=None, backend: 
     if name == "pid":
         if pid_gains is None:
             raise InvalidInputError("pid needs gains (see default_pid_gains)")
-        return PIDController(*map(tuple, pid_gains)), None
+        pid = PIDController(*map(tuple, pid_gains))
+        if backend == "python":
+            return pid, None
+        from .pidloop import load_pid_loop  # the whole closed loop in C (`opcount.simulation.pidloop`)
+
+        try:
+            load_pid_loop(arm.dof)
+        except OpcountError as exc:
+            if backend == "c":
+                raise
+            return pid, str(exc)
+        return replace(pid, backend="c"), None
     if name == "recursive":
         from ..codegen.recursive import recursive_law
 

@@ -23,8 +23,8 @@ A run whose state stops being finite, or whose error exceeds ``divergence_limit`
 sample, is stopped and reported as diverged, with when and why; it gets no error figures.
 
 The amount of work is bounded before anything is built or allocated (`check_work`): a run of one
-controller takes at most `MAX_SAMPLES` controller samples (each one a call from Python) and
-`max_plant_steps` (N) plant steps, counted after the plant step is reduced for the fastest
+controller takes at most `MAX_SAMPLES` controller samples (each one a call from Python, except
+PID's, whose whole loop runs in C: `pidloop`) and `max_plant_steps` (N) plant steps, counted after the plant step is reduced for the fastest
 closed-loop rate (every step's state is kept).
 """
 
@@ -46,6 +46,7 @@ from .controllers import (
     ACCOUNTINGS,
     CONTROLLERS,
     EXTRA_CONTROLLERS,
+    PIDController,
     controller_cost,
     default_pid_gains,
     make_controller,
@@ -82,8 +83,8 @@ DEFAULT_PLANT_STEP = 1e-4  # s
 DEFAULT_INITIAL_ERROR = 0.0  # rad
 DEFAULT_DURATION = 10.0  # s
 DEFAULT_DIVERGENCE_LIMIT = 10.0  # rad
-# Limits per controller run. A sample costs ~20 us of Python (2e6: ~40 s; the default pid run is
-# 0.48e6); a kept plant step ~180 bytes on the 3R arm (1e7: ~2 GB), and the state grows with N.
+# Limits per controller run. A sample costs ~20 us of Python (2e6: ~40 s), a PID sample ~1 us in
+# its C loop (the default pid run is 0.48e6); a kept plant step ~180 bytes on the 3R arm (1e7: ~2 GB), and the state grows with N.
 MAX_SAMPLES = 2_000_000
 MAX_PLANT_STEPS = 10_000_000  # for N <= 3; 3e7 / N above (`max_plant_steps`)
 MAX_RATE = 1e10  # rad/s: |initial rate error|; above the fastest desired rate, 2 pi 1e6 Hz x 1e3 rad
@@ -444,6 +445,11 @@ def _run(controller, plant, scenario: Scenario, ts: float, td: float, h_max: flo
     duration = scenario.duration
     eps = 1e-9 * min(ts, duration)
     samples, capacity = (math.ceil(v) for v in _work(duration, ts, h_max))  # finite: check_work
+    if isinstance(controller, PIDController) and controller.backend == "c" and plant.backend == "c":
+        from .pidloop import run_pid_loop  # this loop, the PID law and the plant in one C call per chunk
+
+        return run_pid_loop(controller, scenario.arm, scenario.trajectory, scenario.initial_state(), duration,
+                            ts, td, h_max, limit, samples, capacity, progress)
     xs = np.empty((capacity, 2 * n))
     x = scenario.initial_state()
     xs[0] = x
@@ -605,6 +611,8 @@ def simulate(scenario: Scenario, controllers: Sequence[str] = CONTROLLERS, timin
     runs = []
     for name, (ts, td, cost, basis) in timings.items():
         ctrl, reason = make_controller(name, arm, scenario.kp, scenario.kv, pid_gains, backend)
+        if isinstance(ctrl, PIDController) and plant.backend != "c":
+            ctrl = replace(ctrl, backend="python")  # its C loop carries the C plant: not on a Python plant
         if reason:
             notes.append(f"{name}: the generated C could not be used ({reason}); the same program ran in Python")
         # one bar per controller, named by it (the caller's `progress` may relabel: the sweep does)
