@@ -90,7 +90,7 @@ def _register() -> None:
 
     for module in (analyze, derive):
         cli.add_command(module.command)
-    for name in ("compare", "sweep", "fit", "generate", "simulate"):
+    for name in ("compare", "sweep", "fit", "generate", "simulate", "report"):
         try:
             module = __import__(f"{__name__}.{name}", fromlist=["command"])
         except ModuleNotFoundError as exc:

@@ -12,7 +12,7 @@ from pathlib import Path
 from ..errors import InvalidInputError
 from ..export import check_writable, write_atomic
 
-__all__ = ["PLOT_FORMATS", "check_plot_path", "new_figure", "save_figure"]
+__all__ = ["PLOT_FORMATS", "check_plot_path", "new_figure", "figure_bytes", "save_figure"]
 
 PLOT_FORMATS = ("png", "svg", "pdf")
 
@@ -35,9 +35,14 @@ def new_figure(width: float, height: float, **kwargs):
     return fig
 
 
+def figure_bytes(fig, fmt: str = "png", dpi: int = 120) -> bytes:
+    """`fig` rendered as a PNG, SVG or PDF file's contents."""
+    buf = io.BytesIO()
+    fig.savefig(buf, format=fmt, dpi=dpi)
+    return buf.getvalue()
+
+
 def save_figure(fig, path: str | Path, dpi: int = 120) -> Path:
     """Render `fig` in the format of `path`'s suffix and write it atomically; returns the path."""
     path = check_plot_path(path)
-    buf = io.BytesIO()
-    fig.savefig(buf, format=path.suffix.lower().lstrip("."), dpi=dpi)
-    return write_atomic(path, buf.getvalue())
+    return write_atomic(path, figure_bytes(fig, path.suffix.lower().lstrip("."), dpi))
