@@ -68,7 +68,7 @@ def test_every_matches_row_has_equal_printed_and_counted_cells(report):
             continue
         for row in t.rows:
             cells = dict(zip(t.columns, row))
-            mine = next(v for k, v in cells.items() if k.startswith("opcount"))
+            mine = next(v for k, v in cells.items() if k.startswith("opcount `"))
             if cells["status"].startswith("matches"):
                 printed = cells["paper (printed)"]
                 if "η_d" in str(row[0]) or t.key == "table2":
