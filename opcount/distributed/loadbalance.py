@@ -53,6 +53,7 @@ from ..dynamics.program import Quantity
 from ..dynamics.signals import Signals
 from ..errors import InvalidInputError
 from ..model.arm import check_dof
+from ..quiet import captured_fds
 from .communication import SegmentSpec, build_plan, check_topology, communication_plan
 from .timing import TimingModel, TimingResult, time_form, time_plan
 
@@ -521,9 +522,10 @@ def period_bound(dof: int, model: TimingModel, topology: str = "chain", control_
     integrality[X: X + nq * N] = 1
     upper = np.ones(nvar)
     upper[T] = np.inf
-    res = milp(c, constraints=LinearConstraint(A.tocsr(), lb, ub), integrality=integrality,
-               bounds=Bounds(lower, upper),
-               options={"time_limit": time_limit, "node_limit": node_limit or MILP_NODE_LIMIT, "disp": False})
+    with captured_fds():  # HiGHS prints from C to fd 1 even with disp=False
+        res = milp(c, constraints=LinearConstraint(A.tocsr(), lb, ub), integrality=integrality,
+                   bounds=Bounds(lower, upper),
+                   options={"time_limit": time_limit, "node_limit": node_limit or MILP_NODE_LIMIT, "disp": False})
     nodes = None
     if res.x is not None:
         xs = res.x[X: X + nq * N].reshape(nq, N)
