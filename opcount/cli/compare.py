@@ -11,9 +11,13 @@ from ..errors import InvalidInputError
 from ..export import check_distinct_outputs
 from ..plots.figure import check_plot_path
 from .options import checked, cost_options, dof_option, output_options
-from .render import emit, track
+from .render import emit, note, track
 
-__all__ = ["command"]
+__all__ = ["command", "DEFAULT_TIME_PER_UNIT"]
+
+#: Seconds per cost unit unless given: one cost unit per microsecond (the processor assumption
+#: every command shares; `opcount simulate` uses the same figure).
+DEFAULT_TIME_PER_UNIT = 1e-6
 
 
 @click.command("compare")
@@ -23,7 +27,7 @@ __all__ = ["command"]
 @cost_options
 @click.option("--control-law", is_flag=True, help="Count the control law of Eq. 4, not the dynamics alone.")
 @click.option("--time-per-unit", type=str, default=None, callback=lambda c, p, v: _seconds(p, v),
-              help="Seconds per cost unit: switches to the latency/period table (default 1).")
+              help="Seconds per cost unit: switches to the latency/period table (default 1e-6: an assumed processor doing one cost unit per microsecond, as in simulate).")
 @click.option("--hop-latency", type=str, default=None, callback=lambda c, p, v: _seconds(p, v),
               help="Seconds per message per hop (default 0).")
 @click.option("--per-scalar", type=str, default=None, callback=lambda c, p, v: _seconds(p, v),
@@ -52,6 +56,14 @@ def command(dof, forms, add_cost, mul_cost, control_law, time_per_unit, hop_late
     emit(comparison.to_pandas(), comparison.to_dict(), fmt, output, None, comparison.notes, title)
 
 
+def _time(seconds) -> str:
+    """A duration with a readable unit: 1e-06 -> '1 µs'."""
+    from ..columns import time_scale
+
+    unit, factor = time_scale([seconds])
+    return f"{seconds / factor:.4g} {unit}"
+
+
 def _seconds(param, value):
     if value is None:
         return None
@@ -66,7 +78,7 @@ def _timing(dof, forms, add_cost, mul_cost, control_law, time_per_unit, hop_late
     """Latency and period per form (plus the load-balanced schedules); optionally the sweep figure."""
     from ..distributed.timing import TimingModel, compare_timing, time_form, timing_sweep
 
-    model = TimingModel(1 if time_per_unit is None else time_per_unit, hop_latency or 0, per_scalar or 0,
+    model = TimingModel(DEFAULT_TIME_PER_UNIT if time_per_unit is None else time_per_unit, hop_latency or 0, per_scalar or 0,
                         add_cost, mul_cost)
     comparison = compare_timing(dof, model, topology, forms, control_law,
                                 progress=lambda steps: track(steps, len(steps), "timing schemes"))
@@ -79,8 +91,9 @@ def _timing(dof, forms, add_cost, mul_cost, control_law, time_per_unit, hop_late
             summary[f"balanced_{objective}_bound_from"] = info["bound_status"]
             summary[f"balanced_{objective}_gap"] = info["gap"]
             summary[f"balanced_{objective}_heuristic_gap"] = info["heuristic_gap"]
-    title = (f"opcount compare: {dof}R arm on a {topology}, {model.time_per_unit} s/unit, hop {model.hop_latency} s"
-             f" + {model.per_scalar} s/scalar, cost = {add_cost}*adds + {mul_cost}*mults")
+    title = (f"opcount compare: {dof}R arm on a {topology}; {_time(model.time_per_unit)} per cost unit, "
+             f"hop {_time(model.hop_latency)} + {_time(model.per_scalar)} per scalar; "
+             f"cost = {add_cost}*adds + {mul_cost}*mults")
     if plot is not None:
         top = 2 * model.hop_latency if model.hop_latency else (
             time_form(dof, "central", model, topology, control_law).latency or 1)
@@ -89,6 +102,8 @@ def _timing(dof, forms, add_cost, mul_cost, control_law, time_per_unit, hop_late
                              progress=lambda xs: track(xs, len(xs), "hop latencies"))
         from ..plots.timing import save_timing_figure, timing_figure
 
-        save_timing_figure(timing_figure(sweep, f"{dof}R arm, {topology}, {model.time_per_unit} s per cost unit"),
+        save_timing_figure(timing_figure(sweep, f"{dof}R arm, {topology}, {_time(model.time_per_unit)} per cost unit"),
                            plot)
-    emit(comparison.to_pandas(), comparison.to_dict(), fmt, output, summary, comparison.notes, title)
+        note(f"wrote {plot}")
+    emit(comparison.to_pandas(), comparison.to_dict(), fmt, output, summary, comparison.notes, title,
+         narrow=["form", "latency", "period", "bottleneck", "rounds", "max_controller_cost", "eta_d", "correct"])

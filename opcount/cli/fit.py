@@ -70,5 +70,6 @@ def command(dofs, holdout, degree, quantity, forms, add_cost, mul_cost, control_
     title = (f"opcount fit: {quantity} fitted on N = {format_dofs(dofs)}"
              + (f", held out N = {format_dofs(holdout)}" if holdout else "")
              + f", cost = {add_cost}*adds + {mul_cost}*mults")
-    emit(frame, document, fmt, output, summary, list(result.notes) + fit_notes(fits), title)
+    narrow = [c for c in frame.columns if not str(c).endswith("_rel_err")]
+    emit(frame, document, fmt, output, summary, list(result.notes) + fit_notes(fits), title, narrow=narrow)
     write_plots(result, fits, plot, None, log)

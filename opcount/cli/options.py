@@ -18,6 +18,7 @@ __all__ = [
     "form_option",
     "cost_options",
     "output_options",
+    "columns_option",
     "checked",
     "absent",
     "arm_options",
@@ -98,8 +99,22 @@ def output_options(f):
     f = click.option("--output", "-o", type=str, callback=_output, default=None,
                      help="Write to FILE (atomically) instead of stdout.")(f)
     f = click.option("--format", "fmt", type=click.Choice(list(FORMATS)), default="table", show_default=True,
-                     help="table (rich, for a terminal), markdown, csv or json.")(f)
+                     help="table (rich, for a terminal), markdown, csv, json or latex (booktabs).")(f)
+    f = columns_option(f)
     return f
+
+
+def _columns(ctx, param, value):
+    ctx.meta["opcount.columns"] = value
+    return value
+
+
+def columns_option(f):
+    """--columns all|auto|a,b,c: the table's columns (read by `render.emit` from the context)."""
+    return click.option("--columns", type=str, default="auto", expose_value=False, callback=_columns,
+                        show_default=True,
+                        help="Table columns: auto (a narrower set on a narrow terminal), all, or names a,b,c "
+                             "(CSV/Markdown/LaTeX too; JSON always has every column).")(f)
 
 
 def parse_float_list(text: str, what: str) -> list[float]:

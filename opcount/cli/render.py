@@ -1,20 +1,22 @@
-"""Rendering of result tables: rich on a terminal, or Markdown, CSV, JSON to stdout or a file."""
+"""Rendering of result tables: rich on a terminal, or Markdown, LaTeX, CSV, JSON to stdout or a file."""
 
 from __future__ import annotations
 
 import io
 import sys
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 import click
 import pandas as pd
 from rich.console import Console
 from rich.table import Table
+from rich.text import Text
 
-from ..export import format_cell, to_csv, to_json, to_markdown, write_atomic
+from ..columns import units_for
+from ..export import display_columns, format_cell, legend, to_csv, to_json, to_latex, to_markdown, write_atomic
 
-__all__ = ["emit", "note", "track"]
+__all__ = ["emit", "note", "track", "choose_columns"]
 
 
 def note(text: str) -> None:
@@ -22,17 +24,58 @@ def note(text: str) -> None:
     click.echo(f"note: {text}", err=True)
 
 
+def _min_width(c) -> int:
+    """The narrowest a column may be: its longest header word, and for numbers its widest cell."""
+    word = max(map(len, c.header.split()), default=1)
+    if c.numeric:
+        return max(word, *(len(x) for x in c.cells))
+    return max(word, min(20, max((len(x) for x in c.cells), default=1)))
+
+
+def _natural_width(frame: pd.DataFrame) -> int:
+    """Width of the rich table with every column at its narrowest (borders and padding included)."""
+    return 1 + sum(3 + _min_width(c) for c in display_columns(frame))
+
+
+def choose_columns(frame: pd.DataFrame, wanted: str | None, narrow: Sequence[str] | None,
+                   width: int | None) -> tuple[pd.DataFrame, list[str]]:
+    """The columns to show, and the names hidden. `wanted` is "all", "auto"/None (the `narrow`
+    set when the full table does not fit `width`) or a comma-separated list of column names."""
+    if wanted not in (None, "auto", "all"):
+        names = [x.strip() for x in wanted.split(",") if x.strip()]
+        unknown = [x for x in names if x not in frame.columns]
+        if unknown or not names:
+            raise click.BadParameter(f"no column {unknown[0]!r}; columns: {', '.join(map(str, frame.columns))}"
+                                     if unknown else "no column named", param_hint="'--columns'")
+        return frame[names], [c for c in frame.columns if c not in names]
+    if wanted == "all" or narrow is None or width is None or _natural_width(frame) <= width:
+        return frame, []
+    keep = [c for c in frame.columns if c in narrow]
+    return frame[keep], [c for c in frame.columns if c not in keep]
+
+
 def _rich(frame: pd.DataFrame, summary: Mapping | None, title: str, console: Console) -> None:
-    table = Table(title=title, title_justify="left")
-    for col in frame.columns:
-        text_column = col in ("joint", "form", "term", "expression", "quantity")
-        table.add_column(str(col), justify="left" if text_column else "right", overflow="fold")
-    for record in frame.itertuples(index=False):
-        table.add_row(*(format_cell(v) for v in record))
+    if title:
+        console.print(Text(title, style="italic"))  # wraps at words across the full width
+    table = Table(title_justify="left")
+    cols = display_columns(frame)
+    for c in cols:
+        # A number is never wrapped or cut: the column is at least as wide as its widest cell, and
+        # headers break only between words.
+        table.add_column(c.header, justify="right" if c.numeric else "left", overflow="fold",
+                         min_width=_min_width(c))
+    for row in zip(*(c.cells for c in cols)):
+        table.add_row(*row)
+    need = 1 + sum(3 + _min_width(c) for c in cols)
+    if need > console.width:  # too wide even at its narrowest: longer lines, never a cut number
+        console.width = need
     console.print(table)
+    lines = legend(cols)
+    if lines:
+        console.print(Text("\n".join(lines), style="dim"))
     if summary:
         extra = Table(show_header=False, box=None)
-        extra.add_column(style="bold")
+        extra.add_column(style="bold", overflow="fold")
         extra.add_column(justify="right", overflow="fold")
         for key, value in summary.items():
             extra.add_row(key, format_cell(value))
@@ -40,22 +83,41 @@ def _rich(frame: pd.DataFrame, summary: Mapping | None, title: str, console: Con
 
 
 def emit(frame: pd.DataFrame, document: Mapping, fmt: str, output: Path | None,
-         summary: Mapping | None = None, notes=(), title: str = "") -> None:
-    """Print or write one result in format `fmt`; notes always go to stderr too."""
+         summary: Mapping | None = None, notes=(), title: str = "", narrow: Sequence[str] | None = None,
+         latex_columns=()) -> None:
+    """Print or write one result in format `fmt`; notes always go to stderr too.
+
+    `narrow`: the columns a terminal table keeps when the full table does not fit (the
+    command's --columns, read from the click context, chooses otherwise). The JSON document
+    gets a ``units`` block for every unit-carrying column and key."""
     for text in notes:
         note(text)
+    ctx = click.get_current_context(silent=True)
+    wanted = ctx.meta.get("opcount.columns") if ctx is not None else None
     if fmt == "json":
+        document = dict(document)
+        document.setdefault("units", units_for([*frame.columns, *_keys(document)]))
         text = to_json(document)
-    elif fmt == "csv":
-        text = to_csv(frame, summary, notes)
-    elif fmt == "markdown":
-        text = to_markdown(frame, summary, notes)
+    elif fmt in ("csv", "markdown", "latex"):
+        shown, _ = choose_columns(frame, wanted, None, None)
+        if fmt == "csv":
+            text = to_csv(shown, summary, notes)
+        elif fmt == "markdown":
+            text = to_markdown(shown, summary, notes)
+        else:
+            text = to_latex(shown, summary, notes, title, latex_columns)
     else:
         console = Console(record=output is not None, file=None if output is None else io.StringIO())
+        width = console.width
         if output is not None or not console.is_terminal:
             # Piped or written to a file: no terminal width to respect, and a cut number is a wrong number.
             console = Console(record=True, file=console.file, width=1000)
-        _rich(frame, summary, title, console)
+            width = None
+        shown, hidden = choose_columns(frame, wanted, narrow, width)
+        if hidden and wanted in (None, "auto"):
+            note(f"{len(hidden)} columns left out to fit {width} columns ({', '.join(map(str, hidden))}); "
+                 "--columns all shows them, --columns a,b,c chooses")
+        _rich(shown, summary, title, console)
         if output is None:
             return
         text = console.export_text()
@@ -63,6 +125,21 @@ def emit(frame: pd.DataFrame, document: Mapping, fmt: str, output: Path | None,
         sys.stdout.write(text)
     else:
         write_atomic(output, text)
+
+
+def _keys(document: Mapping) -> list[str]:
+    """Every key of a JSON document, nested ones included (for its units block)."""
+    out: list[str] = []
+    stack = [document]
+    while stack:
+        item = stack.pop()
+        if isinstance(item, Mapping):
+            for k, v in item.items():
+                out.append(str(k))
+                stack.append(v)
+        elif isinstance(item, (list, tuple)):
+            stack.extend(item)
+    return list(dict.fromkeys(out))
 
 
 def track(iterable, total: int, description: str):

@@ -167,5 +167,7 @@ def command(dofs, forms, add_cost, mul_cost, control_law, do_fit, holdout, degre
     n = ", ".join(map(str, result.dofs)) if len(result.dofs) < 8 else f"{result.dofs[0]}..{result.dofs[-1]}"
     title = f"opcount sweep: N = {n}, cost = {add_cost}*adds + {mul_cost}*mults"
 
-    emit(frame, document, fmt, output, summary, notes, title)
+    narrow = ["N", "form", "adds", "mults", "n_arith", "centralized_cost", "max_joint_cost", "eta_d", "speedup",
+              *(c for c in frame.columns if c.endswith("_ratio") or c in ("poly4", "exp"))]
+    emit(frame, document, fmt, output, summary, notes, title, narrow=narrow)
     write_plots(result, fits, plot, eta_plot, log)

@@ -50,6 +50,7 @@ __all__ = [
     "PID_OPS",
     "ControllerCost",
     "controller_cost",
+    "joint_costs",
     "ControlLaw",
     "python_law",
     "c_law",
@@ -144,6 +145,23 @@ def controller_cost(controller: str, dof: int, accounting: str = "paper",
     costs = [o.cost(add_cost, mul_cost) for o in ops]
     k = max(range(dof), key=costs.__getitem__)
     return ControllerCost(controller, accounting, ops[k], costs[k], f"paper program DAG, joint {k + 1} (max)")
+
+
+def joint_costs(controller: str, dof: int, accounting: str = "paper", add_cost: float | int = 1,
+                mul_cost: float | int = 4) -> tuple | None:
+    """Each joint processor's own cost per sample (None for a controller on one processor:
+    central, recursive). The largest is `controller_cost`'s cost: it sets T_d."""
+    if controller in ("central", "recursive"):
+        return None
+    if controller == "pid":
+        return (PID_OPS.cost(add_cost, mul_cost),) * dof
+    if accounting == "paper":
+        form = "paper" if controller == "paper" else "tree"
+        return tuple(c.ops.cost(add_cost, mul_cost) for c in controller_counts(dof, form, control_law=True))
+    if controller == "distributed":
+        return tuple(c.ops.cost(add_cost, mul_cost) for c in controller_counts(dof, "cse", control_law=True))
+    program = form_program(dof, "paper", control_law=True)
+    return tuple(dag_count(program.ancestors([tau])).cost(add_cost, mul_cost) for tau in program.outputs)
 
 
 # --- control laws (the generated programs, compiled or in Python) -----------------------------------

@@ -47,6 +47,7 @@ from .controllers import (
     CONTROLLERS,
     EXTRA_CONTROLLERS,
     controller_cost,
+    joint_costs,
     default_pid_gains,
     make_controller,
 )
@@ -358,17 +359,21 @@ class SimulationResult:
 
     def to_pandas(self) -> pd.DataFrame:
         """Metrics: one row per controller and joint, then a row ``all`` per controller (RMS over
-        all joints, largest error). T_s and T_d in ms, errors in rad. A diverged run has the text
+        all joints, largest error). T_s and T_d in ms, errors in rad. A joint row's cost is that
+        joint processor's own cost (a one-processor controller: its whole cost); the ``all`` row
+        has the cost that sets T_d (the largest). A diverged run has the text
         "diverged" in place of its error figures (why and when: `to_dict`, the notes)."""
         rows = []
+        t = self.timing
         for r in self.runs:
             rms, mx = r.rms_error(), r.max_error()
+            own = joint_costs(r.controller, self.scenario.arm.dof, t.accounting, t.add_cost, t.mul_cost)
             base = dict(controller=r.controller, ts_ms=round(r.ts * 1e3, 12), td_ms=round(r.td * 1e3, 12),
                         cost=r.cost)
             status = "ok" if r.diverged is None else "diverged"
             n = self.scenario.arm.dof
             for j in range(n):
-                rows.append(dict(base, joint=str(j + 1),
+                rows.append(dict(base, cost=r.cost if own is None else own[j], joint=str(j + 1),
                                  rms_error="diverged" if rms is None else float(rms[j]),
                                  max_error="diverged" if mx is None else float(mx[j]), status=status))
             rows.append(dict(base, joint="all",
@@ -687,6 +692,26 @@ def _fastest_rate(name: str, scenario: Scenario, pid_gains) -> float:
     return max(1.0, *(v * m for v, m in zip(kv, inv)), *(math.sqrt(k * m) for k, m in zip(kp, inv)))
 
 
+def _divergence_hint(result: SimulationResult, run: ControllerRun) -> str:
+    """Why a run diverged and what to try, when the delay is what did it."""
+    s, t = result.scenario, result.timing
+    if run.controller == "pid":
+        return ""
+    tau = 1 / math.sqrt(max(s.kp))  # closed-loop time constant of the error dynamics, s
+    if run.td < 0.1 * tau:
+        return ""
+    tries = []
+    if t.td is None and t.accounting == "paper" and run.controller in ("distributed", "central", "paper"):
+        tries.append("--accounting honest (each quantity computed once: smaller costs)")
+    if t.td is None:
+        tries.append(f"a smaller --time-per-unit (now {t.time_per_unit:g} s: a faster processor)")
+    else:
+        tries.append("a smaller --td")
+    tries.append("a lower --kp (a slower loop tolerates more delay)")
+    return (f" (T_d = {run.td * 1e3:.4g} ms is {run.td / tau:.2g} x the closed-loop time constant "
+            f"1/sqrt(kp) = {tau * 1e3:.3g} ms: the torque acts on a state too old; try " + ", ".join(tries) + ")")
+
+
 def _comparison_notes(result: SimulationResult) -> tuple[str, ...]:
     """One line per claim the run bears on: delays and errors side by side, whatever they show."""
     names = [r.controller for r in result.runs]
@@ -697,9 +722,16 @@ def _comparison_notes(result: SimulationResult) -> tuple[str, ...]:
         rms = result.rms(name)
         return f"{name} T_d = {r.td * 1e3:.4g} ms, RMS error {'diverged' if rms is None else f'{rms:.4g} rad'}"
 
+    dof = result.scenario.arm.dof
+    t = result.timing
     for r in result.runs:
         if r.diverged:
-            out.append(f"{r.controller} diverged: {r.diverged}")
+            out.append(f"{r.controller} diverged: {r.diverged}" + _divergence_hint(result, r))
+        own = joint_costs(r.controller, dof, t.accounting, t.add_cost, t.mul_cost)
+        if own is not None and len(set(own)) > 1 and t.td is None:
+            k = max(range(dof), key=own.__getitem__)
+            out.append(f"{r.controller}: joint {k + 1} (cost {own[k]}, the largest) sets T_d = {r.td * 1e3:.4g} ms "
+                       f"for every joint; the joint rows show each joint's own cost")
         if r.td >= result.scenario.duration:
             out.append(f"{r.controller}: T_d = {r.td:.4g} s is not shorter than the run: only the torque of the "
                        f"initial state is ever applied")
