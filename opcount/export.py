@@ -73,7 +73,9 @@ def format_column(values) -> list[str]:
     if nums and not whole:
         top = max(abs(x) for x in nums)
         low = min((abs(x) for x in nums if x), default=top)
-        if top >= 1e6 or low < 1e-4:
+        if low >= 1 and top < 1e15:  # large numbers stay readable: fixed point, few decimals
+            fmt = "{:.%df}" % max(0, min(3 - math.floor(math.log10(low)), 1 if top >= 1e4 else 3))
+        elif top >= 1e6 or low < 1e-4:
             fmt = "{:.3e}"
         else:
             decimals = max(0, 3 - math.floor(math.log10(top)), 1 - math.floor(math.log10(low)))

@@ -27,7 +27,7 @@ def test_csv_table_and_bus(run):
     res = run("compare", "--dof", "2", "--hop-latency", "10", "--topology", "bus", "--format", "csv", "-o", "t.csv")
     assert res.exit_code == 0, res.output
     frame = pd.read_csv("t.csv", comment="#")
-    assert list(frame.columns[:3]) == ["form", "latency", "period"]
+    assert list(frame.columns[:3]) == ["form", "latency [s]", "period [s]"]  # CSV headers carry units
     assert "balanced-period" in set(frame["form"])
     assert "# best_period:" in open("t.csv").read()
 

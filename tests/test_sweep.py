@@ -152,8 +152,10 @@ def test_cli_formats(run):
     res = run("sweep", "--dof", "2..4,6", "--form", "paper", "--form", "cse", "--format", "csv", "-o", "s.csv")
     assert res.exit_code == 0
     frame = pd.read_csv("s.csv", comment="#")
-    assert list(frame.columns) == list(SWEEP_COLUMNS) and len(frame) == 8
-    assert list(frame[frame["form"] == "paper"]["centralized_cost"]) == [208, 944, 3147, 23646]
+    cost = {"centralized_cost", "max_joint_cost", "shared_central_cost"}  # CSV headers carry units
+    assert list(frame.columns) == [f"{c} [cost units]" if c in cost else c for c in SWEEP_COLUMNS]
+    assert len(frame) == 8
+    assert list(frame[frame["form"] == "paper"]["centralized_cost [cost units]"]) == [208, 944, 3147, 23646]
     md = run("sweep", "--dof", "3", "--form", "paper", "--format", "markdown").stdout
     assert md.startswith("| N") and "| 944" in md
     table = run("sweep", "--dof", "3", "--form", "paper").stdout

@@ -60,10 +60,21 @@ def _num(x: float) -> str:
     return f"{x:.5g}"
 
 
-def format_polynomial(coefficients: Sequence[float], lhs: str = "N_Arith", var: str = "N") -> str:
+#: An exponential with |ln b| x (largest fitted N) below this is indistinguishable from a line.
+STRAIGHT_LINE_BASE = 0.01
+
+#: A fitted term contributing less than this fraction of the largest term (at the largest fitted N)
+#: is rounding noise: the printed formula drops it (``params`` keep every coefficient).
+NEGLIGIBLE = 1e-9
+
+
+def format_polynomial(coefficients: Sequence[float], lhs: str = "N_Arith", var: str = "N",
+                      largest_n: float | None = None) -> str:
     """Eq. 3's layout: ``N_Arith = a4 N^4 + a3 N^3 + a2 N^2 + a1 N + a0``.
 
-    `coefficients` are in ascending powers (a0 first), as numpy stores them.
+    `coefficients` are in ascending powers (a0 first), as numpy stores them. With `largest_n`,
+    terms whose size at that N is below `NEGLIGIBLE` times the largest term's are left out (a
+    fitted 1e-13 N^4 prints as nothing, not as "0 N^4").
 
     Examples
     --------
@@ -71,7 +82,13 @@ def format_polynomial(coefficients: Sequence[float], lhs: str = "N_Arith", var: 
     'N_Arith = 35.583 N^4 + 370.5 N^3 + 1676.9 N^2 + 3424 N + 2605'
     """
     terms = []
+    sizes = [abs(float(a)) * (largest_n ** k if largest_n else 1) for k, a in enumerate(coefficients)]
+    keep = [largest_n is None or s >= NEGLIGIBLE * max(sizes) for s in sizes]
+    if not any(keep):
+        keep = [True] * len(sizes)
     for power in range(len(coefficients) - 1, -1, -1):
+        if not keep[power]:
+            continue
         a = float(coefficients[power])
         mono = "" if power == 0 else f" {var}" if power == 1 else f" {var}^{power}"
         sign = "-" if a < 0 else "+"
@@ -135,7 +152,7 @@ class ModelFit:
         """The model with its numbers, e.g. ``N_Arith = 7.7228 * 4.3644^N - 143.57``."""
         lhs = QUANTITIES.get(self.quantity, self.quantity)
         if self.kind == "polynomial":
-            return format_polynomial(self.params, lhs)
+            return format_polynomial(self.params, lhs, largest_n=max(self.fit_dofs, default=None))
         a, b, *c = self.params
         text = f"{lhs} = {_num(a)} * {_num(b)}^N"
         if c:
@@ -143,8 +160,22 @@ class ModelFit:
         return text
 
     @property
+    def straight_line(self) -> bool:
+        """An exponential whose base is within `STRAIGHT_LINE_BASE` of 1 over the fitted N: a*b^N + c
+        is then a straight line in disguise (a ln b N + a + c), not exponential growth."""
+        if self.kind != "exponential":
+            return False
+        b = self.params[1]
+        span = max(self.fit_dofs, default=0)
+        return b > 0 and abs(math.log(b)) * span < STRAIGHT_LINE_BASE
+
+    @property
     def warning(self) -> str | None:
-        """The exact-interpolation warning, if it applies."""
+        """The exact-interpolation or straight-line warning, if one applies."""
+        if self.straight_line:
+            a, b, *_ = self.params
+            return (f"{self.name}: b = {b:.6g} is 1 to within {abs(b - 1):.2g}: a*b^N + c is a straight line "
+                    f"in disguise (slope a ln b = {a * math.log(b):.4g} per N), not exponential growth")
         if not self.exact_interpolation:
             return None
         return (f"{self.name}: {self.n_points} points for {self.n_params} parameters is an exact "
@@ -374,11 +405,14 @@ class FitComparison:
             if self.holdout_dofs:
                 e = self.holdout_errors(m.name)
                 out[f"{m.name} held-out mean rel. error"] = e["mean_rel_error"]
+                out[f"{m.name} held-out geo-mean miss"] = (
+                    f"x{e['geo_mean_miss']:.4g}" if math.isfinite(e["geo_mean_miss"]) else "prediction <= 0")
                 worst, at = e["worst_miss"], e["worst_miss_dof"]
                 out[f"{m.name} held-out worst miss"] = (f"x{worst:.4g} at N={at}" if math.isfinite(worst)
                                                         else f"prediction <= 0 at N={at}")
         if self.holdout_dofs:
             out["best extrapolating model"] = self.best
+            out["best chosen by"] = "smallest held-out geo-mean miss"
         return out
 
     def to_dict(self) -> dict:

@@ -98,6 +98,9 @@ def _register() -> None:
                 raise
             continue
         cli.add_command(module.command)
+    for command in cli.commands.values():  # whole first lines in `opcount --help`, never cut with "..."
+        if command.short_help is None and command.help:
+            command.short_help = command.help.strip().splitlines()[0].rstrip(".")
 
 
 _register()

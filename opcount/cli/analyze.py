@@ -6,7 +6,7 @@ import click
 
 from ..analysis.analyze import analyze
 from ..counting.terms import repeated_terms
-from .options import arm_from_options, arm_options, cost_options, dof_option, form_option, output_options
+from .options import arm_from_options, arm_options, cost_options, dof_option, form_option, output_options, resolve_dof
 from .render import emit
 
 __all__ = ["command"]
@@ -19,7 +19,7 @@ __all__ = ["command"]
 @click.option("--control-law", is_flag=True, help="Count the control law of Eq. 4, not the dynamics alone.")
 @click.option("--terms", is_flag=True,
               help="Report the repeated subexpressions per joint (the paper's Table 3) instead of costs.")
-@click.option("--latex", is_flag=True, help="With --terms: print the terms as LaTeX.")
+@click.option("--latex", is_flag=True, help="With --terms: a LaTeX table of the terms (same as --format latex with LaTeX expressions).")
 @arm_options
 @output_options
 def command(dof, form, add_cost, mul_cost, control_law, terms, latex, masses, lengths, gravity, params,
@@ -29,8 +29,7 @@ def command(dof, form, add_cost, mul_cost, control_law, terms, latex, masses, le
     Counts are symbolic: --masses/--lengths/--params only fix N and are validated.
     """
     given = [x for x in (masses, lengths, gravity, params) if x is not None]
-    if dof is None and not given:
-        raise click.UsageError("give --dof N (or arm parameters that fix N)")
+    dof = resolve_dof(dof, masses, lengths, params)
     if given:
         dof = arm_from_options(dof, masses, lengths, gravity, params).dof
     if latex and not terms:
@@ -40,7 +39,10 @@ def command(dof, form, add_cost, mul_cost, control_law, terms, latex, masses, le
     if terms:
         report = repeated_terms(dof, form)
         title = f"opcount analyze --terms: {dof}R planar arm, repeated terms of form '{report.form}'"
-        emit(report.to_pandas(latex), report.to_dict(), fmt, output, None, report.notes, title)
+        if latex and fmt == "table":  # --latex: a LaTeX table, not LaTeX inside a box-drawing table
+            fmt = "latex"
+        emit(report.to_pandas(latex), report.to_dict(), fmt, output, None, report.notes, title,
+             latex_columns=("expression",) if latex else ())
         return
     result = analyze(dof, form=form, add_cost=add_cost, mul_cost=mul_cost, control_law=control_law)
     title = f"opcount analyze: {dof}R planar arm, form '{form}', cost = {add_cost}*adds + {mul_cost}*mults"

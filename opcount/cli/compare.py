@@ -10,7 +10,7 @@ from ..counting.forms import FORMS
 from ..errors import InvalidInputError
 from ..export import check_distinct_outputs
 from ..plots.figure import check_plot_path
-from .options import checked, cost_options, dof_option, output_options
+from .options import DEFAULT_DOF, checked, cost_options, dof_option, output_options
 from .render import emit, note, track
 
 __all__ = ["command", "DEFAULT_TIME_PER_UNIT"]
@@ -47,6 +47,7 @@ def command(dof, forms, add_cost, mul_cost, control_law, time_per_unit, hop_late
     load-balanced schedules, with the best named.
     """
     check_distinct_outputs(plot=plot, output=output)
+    dof = DEFAULT_DOF if dof is None else dof
     if any(v is not None for v in (time_per_unit, hop_latency, per_scalar, topology, plot)):
         _timing(dof, forms or FORMS, add_cost, mul_cost, control_law, time_per_unit, hop_latency, per_scalar,
                 topology or "chain", plot, fmt, output)

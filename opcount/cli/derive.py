@@ -3,44 +3,94 @@
 from __future__ import annotations
 
 import click
+import pandas as pd
 import sympy as sp
 
 from ..counting.forms import FORM_NOTES, form_program
 from ..errors import InvalidInputError
-from .options import dof_option
-from .render import note
+from .options import DEFAULT_DOF, dof_option, output_options
+from .render import emit, note
 
-__all__ = ["command", "MAX_INLINE_DOF"]
+__all__ = ["command", "MAX_INLINE_DOF", "SYMBOL_KEY", "latex_lines"]
 
 #: Inlined trees grow exponentially; beyond this, print the program instead.
 MAX_INLINE_DOF = 6
+
+#: What the symbols in a derived torque stand for.
+SYMBOL_KEY = ("s_i, c_i: sin q_i, cos q_i (joint angle q_i in rad); qd_i: joint rate in rad/s; "
+              "qdd_i: joint acceleration in rad/s^2 (with --control-law: the commanded u_i of Eq. 4); "
+              "m_i: tip mass in kg; l_i: link length in m; g: gravity in m/s^2; tau_i: torque in N m")
+
+#: Terms per line when a LaTeX torque is broken over lines.
+TERMS_PER_LINE = 4
+
+
+def latex_lines(lhs: str, expr, per_line: int = TERMS_PER_LINE) -> str:
+    """`lhs = expr` in LaTeX; a sum of more than `per_line` terms is broken over lines in an
+    ``aligned`` environment (one line per `per_line` terms)."""
+    terms = sp.Add.make_args(expr)  # the derived sum as it stands, not expanded
+    if len(terms) <= per_line:
+        return f"{lhs} = {sp.latex(expr)}"
+    lines = []
+    for k in range(0, len(terms), per_line):
+        chunk = " ".join(_signed(t, first=(k == 0 and j == 0)) for j, t in enumerate(terms[k:k + per_line]))
+        lines.append(("&= " if k == 0 else "&\\quad ") + chunk)
+    return "\\begin{aligned}\n" + lhs + " " + " \\\\\n".join(lines) + "\n\\end{aligned}"
+
+
+def _signed(term, first: bool) -> str:
+    text = sp.latex(term)
+    if text.startswith("-"):
+        return ("- " if not first else "-") + text[1:].lstrip()
+    return text if first else "+ " + text
 
 
 @click.command("derive")
 @dof_option()
 @click.option("--form", type=click.Choice(["tree", "paper"]), default="tree", show_default=True,
               help="Correct Newton-Euler ('tree') or the paper's balance ('paper').")
-@click.option("--latex", is_flag=True, help="Print LaTeX instead of plain text.")
+@click.option("--latex", is_flag=True, help="Print LaTeX instead of plain text (long torques over several lines).")
 @click.option("--program", "show_program", is_flag=True,
               help="Print the named quantities (any N) instead of inlined torques.")
 @click.option("--control-law", is_flag=True, help="Commanded accelerations of Eq. 4 in place of qdd.")
-def command(dof, form, latex, show_program, control_law):
-    """Print the joint torques tau_i of the planar N-R arm."""
+@output_options
+def command(dof, form, latex, show_program, control_law, fmt, output):
+    """Print the joint torques tau_i of the planar N-R arm.
+
+    Symbols: s_i, c_i = sin q_i, cos q_i; qd_i, qdd_i = joint rate and acceleration;
+    m_i, l_i = tip mass and link length; g = gravity.
+    """
+    dof = DEFAULT_DOF if dof is None else dof
     if dof > MAX_INLINE_DOF and not show_program:
         raise InvalidInputError(
             f"inlined torques are printed up to N = {MAX_INLINE_DOF} (they grow exponentially); use --program"
         )
     program = form_program(dof, form, control_law)
-    if form in FORM_NOTES:
-        note(FORM_NOTES[form])
-    show = sp.latex if latex else sp.sstr
+    notes = [FORM_NOTES[form]] if form in FORM_NOTES else []
+    rows = []
     if show_program:
         for qty in program.quantities:
-            lhs = sp.latex(qty.symbol) if latex else qty.name
-            click.echo(f"{lhs} = {show(qty.expr)}    # link {qty.link}: {qty.description}")
-        for i, tau in enumerate(program.outputs, start=1):
-            click.echo(f"\\tau_{{{i}}} = {sp.latex(tau)}" if latex else f"tau_{i} = {tau}")
-        return
+            rows.append({"name": qty.name, "expression": qty.expr, "link": qty.link, "description": qty.description})
     for i, tau in enumerate(program.outputs, start=1):
-        expr = program.inline(tau)
-        click.echo(f"\\tau_{{{i}}} = {sp.latex(expr)}" if latex else f"tau_{i} = {expr}")
+        rows.append({"name": f"tau_{i}", "expression": tau if show_program else program.inline(tau),
+                     "link": i, "description": f"torque at joint {i}, N m"})
+    if fmt != "table" or output is not None:
+        frame = pd.DataFrame([{**r, "expression": (sp.latex if latex else sp.sstr)(r["expression"])} for r in rows])
+        document = {"dof": dof, "form": form, "control_law": control_law, "symbols": SYMBOL_KEY,
+                    "rows": frame.to_dict("records"), "notes": notes}
+        emit(frame, document, fmt, output, {"symbols": SYMBOL_KEY}, notes, f"opcount derive: {dof}R, form '{form}'",
+             latex_columns=("expression",) if latex else ())
+        return
+    for text in notes:
+        note(text)
+    for r in rows:
+        name, expr = r["name"], r["expression"]
+        if latex:
+            lhs = "\\tau_{%s}" % name[4:] if name.startswith("tau_") else sp.latex(sp.Symbol(name))
+            line = latex_lines(lhs, expr)
+        else:
+            line = f"{name} = {sp.sstr(expr)}"
+        if show_program and not name.startswith("tau_"):
+            line += f"    # link {r['link']}: {r['description']}"
+        click.echo(line)
+    click.echo(("% " if latex else "# ") + "key: " + SYMBOL_KEY)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import click
 
 from ..codegen.perjoint import GENERATED_FORMS, NOT_GENERATED, check_output_folder, generate, write_generated
-from .options import arm_from_options, arm_options, cost_options, dof_option
+from .options import arm_from_options, arm_options, cost_options, dof_option, resolve_dof
 from .render import emit, note, track
 
 __all__ = ["command"]
@@ -42,8 +42,7 @@ def command(dof, out, form, masses, lengths, gravity, params, bake_params, force
     wrong for N >= 3) or 'recursive' (a forward and a backward step per joint, chained by
     chain.c). The header comment of every file states its operation counts.
     """
-    if dof is None and not (masses or lengths or params):
-        raise click.UsageError("give --dof N (or arm parameters that fix N)")
+    dof = resolve_dof(dof, masses, lengths, params)
     if form == "recursive" and bake_params:
         raise click.BadParameter("form 'recursive' reads its parameters at run time; drop --bake-params",
                                  param_hint="'--bake-params'")

@@ -15,6 +15,8 @@ from ..model.arm import MAX_DOF, PlanarArm, default_arm, load_params
 
 __all__ = [
     "dof_option",
+    "resolve_dof",
+    "DEFAULT_DOF",
     "form_option",
     "cost_options",
     "output_options",
@@ -48,11 +50,25 @@ def _dof(ctx, param, value):
     return n
 
 
-def dof_option(required: bool = True, default=None):
+#: The one rule for --dof: every command defaults to the paper's case, N = 3 for one arm
+#: (or as many links as --masses/--lengths/--params give) and N = 2..6 for sweep and fit.
+DEFAULT_DOF = 3
+
+
+def dof_option(required: bool = False, default=None):
+    """--dof N. Not required: None when not given, and `resolve_dof` applies the rule."""
     return click.option(
-        "--dof", "-n", type=str, callback=_dof, required=required and default is None, default=default,
-        help=f"Degrees of freedom N (1..{MAX_DOF}).",
+        "--dof", "-n", type=str, callback=_dof, required=required, default=default,
+        help=f"Degrees of freedom N (1..{MAX_DOF}; default {DEFAULT_DOF}, the paper's arm, or as many "
+             "links as the arm parameters give).",
     )
+
+
+def resolve_dof(dof, *arm_values) -> int:
+    """`dof` if given, else the arm parameters fix N (the caller checks them), else `DEFAULT_DOF`."""
+    if dof is not None or any(v is not None for v in arm_values):
+        return dof
+    return DEFAULT_DOF
 
 
 def form_option(default: str = "tree", choices=FORMS, multiple: bool = False):

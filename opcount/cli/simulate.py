@@ -18,7 +18,7 @@ from .options import (
     output_options,
     parse_float_list,
 )
-from .render import emit, track
+from .render import emit, note, track
 
 __all__ = ["command"]
 
@@ -149,7 +149,7 @@ def command(dof, masses, lengths, gravity, params, controllers, duration, accoun
         if plot_path is not None:
             from ..plots.simulation import save_figure, sweep_figure
 
-            save_figure(sweep_figure(result), plot_path)
+            note(f"wrote {save_figure(sweep_figure(result), plot_path) or plot_path}")
         emit(result.to_pandas(), result.to_dict(), fmt, output, result.summary(), result.notes, title)
         return
     result = sim.simulate(scenario, names, timing, plant_step, backend, divergence_limit, progress=track)
@@ -160,7 +160,7 @@ def command(dof, masses, lengths, gravity, params, controllers, duration, accoun
     if plot_path is not None:
         from ..plots.simulation import save_figure, tracking_figure
 
-        save_figure(tracking_figure(result, csv_step), plot_path)
+        note(f"wrote {save_figure(tracking_figure(result, csv_step), plot_path) or plot_path}")
     title = f"opcount simulate: {n}R arm, {duration:g} s, accounting '{accounting}'"
     emit(result.to_pandas(), result.to_dict(), fmt, output, result.summary(), result.notes, title)
 

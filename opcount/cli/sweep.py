@@ -40,7 +40,7 @@ def _range(ctx, param, value):
 def dof_range_option(default: str | None = None, what: str = "N to sweep"):
     return click.option("--dof", "-n", "dofs", type=str, callback=_range, required=default is None,
                         default=default, show_default=default is not None,
-                        help=f"{what}: 2..6, 2,4,8, 2..4,8 or 5.")
+                        help=f"{what}: 2..6 (the paper's range), 2,4,8, 2..4,8 or 5.")
 
 
 def forms_option(f):
@@ -126,7 +126,7 @@ def _with_fits(frame: pd.DataFrame, fits: list[FitComparison]) -> pd.DataFrame:
 
 
 @click.command("sweep")
-@dof_range_option()
+@dof_range_option(default="2..6")
 @forms_option
 @cost_options
 @click.option("--control-law", is_flag=True, help="Count the control law of Eq. 4, not the dynamics alone.")
