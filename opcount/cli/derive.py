@@ -11,7 +11,7 @@ from ..errors import InvalidInputError
 from .options import DEFAULT_DOF, dof_option, output_options
 from .render import emit, note
 
-__all__ = ["command", "MAX_INLINE_DOF", "SYMBOL_KEY", "latex_lines"]
+__all__ = ["command", "MAX_INLINE_DOF", "SYMBOL_KEY", "LINE_CHARS", "latex_lines"]
 
 #: Inlined trees grow exponentially; beyond this, print the program instead.
 MAX_INLINE_DOF = 6
@@ -21,20 +21,24 @@ SYMBOL_KEY = ("s_i, c_i: sin q_i, cos q_i (joint angle q_i in rad); qd_i: joint 
               "qdd_i: joint acceleration in rad/s^2 (with --control-law: the commanded u_i of Eq. 4); "
               "m_i: tip mass in kg; l_i: link length in m; g: gravity in m/s^2; tau_i: torque in N m")
 
-#: Terms per line when a LaTeX torque is broken over lines.
-TERMS_PER_LINE = 4
+#: Characters of LaTeX per line when a torque is broken over lines.
+LINE_CHARS = 100
 
 
-def latex_lines(lhs: str, expr, per_line: int = TERMS_PER_LINE) -> str:
-    """`lhs = expr` in LaTeX; a sum of more than `per_line` terms is broken over lines in an
-    ``aligned`` environment (one line per `per_line` terms)."""
+def latex_lines(lhs: str, expr, line_chars: int = LINE_CHARS) -> str:
+    """`lhs = expr` in LaTeX; a sum longer than `line_chars` is broken between its terms over
+    lines of an ``aligned`` environment (a single long product is not broken)."""
     terms = sp.Add.make_args(expr)  # the derived sum as it stands, not expanded
-    if len(terms) <= per_line:
-        return f"{lhs} = {sp.latex(expr)}"
-    lines = []
-    for k in range(0, len(terms), per_line):
-        chunk = " ".join(_signed(t, first=(k == 0 and j == 0)) for j, t in enumerate(terms[k:k + per_line]))
-        lines.append(("&= " if k == 0 else "&\\quad ") + chunk)
+    whole = sp.latex(expr)
+    if len(terms) == 1 or len(whole) <= line_chars:
+        return f"{lhs} = {whole}"
+    chunks: list[list[str]] = [[]]
+    for j, t in enumerate(terms):
+        text = _signed(t, first=j == 0)
+        if chunks[-1] and sum(map(len, chunks[-1])) + len(text) > line_chars:
+            chunks.append([])
+        chunks[-1].append(text)
+    lines = [("&= " if k == 0 else "&\\quad ") + " ".join(c) for k, c in enumerate(chunks)]
     return "\\begin{aligned}\n" + lhs + " " + " \\\\\n".join(lines) + "\n\\end{aligned}"
 
 
