@@ -78,7 +78,7 @@ def test_existing_output_is_replaced_atomically(run):
 
 def test_derive_prints_torques(run):
     res = run("derive", "--dof", "2")
-    assert res.exit_code == 0 and res.stdout.count("tau_") == 2
+    assert res.exit_code == 0 and sum(line.startswith("tau_") for line in res.stdout.splitlines()) == 2
     assert "\\tau_{1}" in run("derive", "--dof", "2", "--latex").stdout
     assert run("derive", "--dof", "30").exit_code == 2
     assert "omega_30" in run("derive", "--dof", "30", "--program").stdout
@@ -115,11 +115,16 @@ def test_output_where_no_file_can_be_created(run):
     assert run("analyze", "--dof", "2", "-o", "plain/out.json").exit_code == 2
 
 
-@pytest.mark.parametrize("command", ["sweep", "derive", "compare"])
-def test_missing_dof_is_named(run, command):
-    res = run(command)
-    assert res.exit_code == 2 and "Missing option '--dof'" in res.stderr
-    assert len(res.stderr.strip().splitlines()) == 1
+def test_dof_defaults_to_the_papers_case(run):
+    # One rule: without --dof every command takes the paper's 3R arm (sweep and fit: N = 2..6).
+    compare = json.loads(run("compare", "--form", "paper", "--format", "json").stdout)
+    assert compare["dof"] == 3 and compare["forms"]["paper"]["centralized_cost"] == 944  # Table 2, N = 3
+    swept = json.loads(run("sweep", "--form", "paper", "--format", "json").stdout)
+    assert [(r["N"], r["centralized_cost"]) for r in swept["rows"]] == [
+        (2, 208), (3, 944), (4, 3147), (5, 9015), (6, 23646)]  # the paper's Table 2
+    derived = run("derive").stdout
+    assert sum(line.startswith("tau_") for line in derived.splitlines()) == 3
+    assert "[default: 2..6]" in run("sweep", "--help").stdout
 
 
 BAD_PARAMS = {

@@ -157,7 +157,7 @@ def test_cli_formats(run):
     assert len(frame) == 8
     assert list(frame[frame["form"] == "paper"]["centralized_cost [cost units]"]) == [208, 944, 3147, 23646]
     md = run("sweep", "--dof", "3", "--form", "paper", "--format", "markdown").stdout
-    assert md.startswith("| N") and "| 944" in md
+    assert md.startswith("| ") and md.split("|")[1].strip() == "N" and " 944 |" in md
     table = run("sweep", "--dof", "3", "--form", "paper").stdout
     assert "944" in table and "480" in table
 
