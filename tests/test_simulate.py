@@ -270,8 +270,10 @@ def test_cli_diverged_prints_no_number():
     res = run_cli("-c", "central", "--time-per-unit", "2e-5", "--duration", "10", "--format", "csv")
     assert res.exit_code == 0
     frame = pd.read_csv(io.StringIO(res.stdout), comment="#")
-    assert set(frame.rms_error) == {"diverged"} and set(frame.max_error) == {"diverged"}
+    # CSV headers carry units
+    assert set(frame["rms_error [rad]"]) == {"diverged"} and set(frame["max_error [rad]"]) == {"diverged"}
     assert "central diverged" in res.stderr
+    assert "--accounting honest" in res.stderr  # says what to try
 
 
 @pytest.mark.parametrize("args, message", [

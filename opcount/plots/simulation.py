@@ -83,7 +83,7 @@ def sweep_figure(sweep):
     top = max([float(v) for v in ok["rms_error"]] or [1.0]) * 3
     axes = fig.subplots(1, 2)
     for ax, column, scale, label in ((axes[0], "td_ms", 1.0, "computation delay T_d (ms)"),
-                                     (axes[1], "time_per_unit", 1e6, "time per cost unit (us)")):
+                                     (axes[1], "time_per_unit", 1e6, "time per cost unit (µs)")):
         for k, (name, rows) in enumerate(frame.groupby("controller", sort=False)):
             colour = f"C{k % 10}"
             good = rows[rows["rms_error"] != "diverged"]
