@@ -74,12 +74,12 @@ def format_column(values) -> list[str]:
         top = max(abs(x) for x in nums)
         low = min((abs(x) for x in nums if x), default=top)
         if low >= 1 and top < 1e15:  # large numbers stay readable: fixed point, few decimals
-            fmt = "{:.%df}" % max(0, min(3 - math.floor(math.log10(low)), 1 if top >= 1e4 else 3))
+            fmt = f"{{:.{max(0, min(3 - math.floor(math.log10(low)), 1 if top >= 1e4 else 3))}f}}"
         elif top >= 1e6 or low < 1e-4:
             fmt = "{:.3e}"
         else:
             decimals = max(0, 3 - math.floor(math.log10(top)), 1 - math.floor(math.log10(low)))
-            fmt = "{:.%df}" % decimals if decimals <= 6 else "{:.3e}"
+            fmt = f"{{:.{decimals}f}}" if decimals <= 6 else "{:.3e}"
     out = []
     for v in values:
         if v is None:

@@ -17,7 +17,7 @@ import pytest
 
 from opcount.analysis.costfit import fit_sweep
 from opcount.analysis.sweep import sweep
-from opcount.export import format_column, to_latex, to_markdown
+from opcount.export import format_column
 
 ROOT = Path(__file__).resolve().parents[1]
 ENV = {**os.environ, "PYTHONPATH": str(ROOT)}

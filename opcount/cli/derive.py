@@ -90,7 +90,7 @@ def command(dof, form, latex, show_program, control_law, fmt, output):
     for r in rows:
         name, expr = r["name"], r["expression"]
         if latex:
-            lhs = "\\tau_{%s}" % name[4:] if name.startswith("tau_") else sp.latex(sp.Symbol(name))
+            lhs = f"\\tau_{{{name[4:]}}}" if name.startswith("tau_") else sp.latex(sp.Symbol(name))
             line = latex_lines(lhs, expr)
         else:
             line = f"{name} = {sp.sstr(expr)}"

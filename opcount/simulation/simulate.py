@@ -47,8 +47,8 @@ from .controllers import (
     CONTROLLERS,
     EXTRA_CONTROLLERS,
     controller_cost,
-    joint_costs,
     default_pid_gains,
+    joint_costs,
     make_controller,
 )
 from .plant import BACKENDS, check_mass_matrix, make_plant
