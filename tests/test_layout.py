@@ -20,7 +20,7 @@ PACKAGE = ROOT / "opcount"
 #: The stages in pipeline order; a module may import its own stage and those before it.
 STAGES = ("base", "model", "dynamics", "counting", "analysis", "distributed", "codegen", "simulation",
           "plots", "report", "cli", "api")
-BASE_MODULES = {"opcount.errors", "opcount.export", "opcount.version"}
+BASE_MODULES = {"opcount.errors", "opcount.export", "opcount.version", "opcount.columns", "opcount.quiet"}
 
 
 def module_name(path: Path) -> str:

@@ -15,9 +15,12 @@ from ..model.arm import MAX_DOF, PlanarArm, default_arm, load_params
 
 __all__ = [
     "dof_option",
+    "resolve_dof",
+    "DEFAULT_DOF",
     "form_option",
     "cost_options",
     "output_options",
+    "columns_option",
     "checked",
     "absent",
     "arm_options",
@@ -47,11 +50,25 @@ def _dof(ctx, param, value):
     return n
 
 
-def dof_option(required: bool = True, default=None):
+#: The one rule for --dof: every command defaults to the paper's case, N = 3 for one arm
+#: (or as many links as --masses/--lengths/--params give) and N = 2..6 for sweep and fit.
+DEFAULT_DOF = 3
+
+
+def dof_option(required: bool = False, default=None):
+    """--dof N. Not required: None when not given, and `resolve_dof` applies the rule."""
     return click.option(
-        "--dof", "-n", type=str, callback=_dof, required=required and default is None, default=default,
-        help=f"Degrees of freedom N (1..{MAX_DOF}).",
+        "--dof", "-n", type=str, callback=_dof, required=required, default=default,
+        help=f"Degrees of freedom N (1..{MAX_DOF}; default {DEFAULT_DOF}, the paper's arm, or as many "
+             "links as the arm parameters give).",
     )
+
+
+def resolve_dof(dof, *arm_values) -> int:
+    """`dof` if given, else the arm parameters fix N (the caller checks them), else `DEFAULT_DOF`."""
+    if dof is not None or any(v is not None for v in arm_values):
+        return dof
+    return DEFAULT_DOF
 
 
 def form_option(default: str = "tree", choices=FORMS, multiple: bool = False):
@@ -98,8 +115,22 @@ def output_options(f):
     f = click.option("--output", "-o", type=str, callback=_output, default=None,
                      help="Write to FILE (atomically) instead of stdout.")(f)
     f = click.option("--format", "fmt", type=click.Choice(list(FORMATS)), default="table", show_default=True,
-                     help="table (rich, for a terminal), markdown, csv or json.")(f)
+                     help="table (rich, for a terminal), markdown, csv, json or latex (booktabs).")(f)
+    f = columns_option(f)
     return f
+
+
+def _columns(ctx, param, value):
+    ctx.meta["opcount.columns"] = value
+    return value
+
+
+def columns_option(f):
+    """--columns all|auto|a,b,c: the table's columns (read by `render.emit` from the context)."""
+    return click.option("--columns", type=str, default="auto", expose_value=False, callback=_columns,
+                        show_default=True,
+                        help="Table columns: auto (a narrower set on a narrow terminal), all, or names a,b,c "
+                             "(CSV/Markdown/LaTeX too; JSON always has every column).")(f)
 
 
 def parse_float_list(text: str, what: str) -> list[float]:

@@ -40,7 +40,7 @@ def _range(ctx, param, value):
 def dof_range_option(default: str | None = None, what: str = "N to sweep"):
     return click.option("--dof", "-n", "dofs", type=str, callback=_range, required=default is None,
                         default=default, show_default=default is not None,
-                        help=f"{what}: 2..6, 2,4,8, 2..4,8 or 5.")
+                        help=f"{what}: 2..6 (the paper's range), 2,4,8, 2..4,8 or 5.")
 
 
 def forms_option(f):
@@ -126,7 +126,7 @@ def _with_fits(frame: pd.DataFrame, fits: list[FitComparison]) -> pd.DataFrame:
 
 
 @click.command("sweep")
-@dof_range_option()
+@dof_range_option(default="2..6")
 @forms_option
 @cost_options
 @click.option("--control-law", is_flag=True, help="Count the control law of Eq. 4, not the dynamics alone.")
@@ -167,5 +167,7 @@ def command(dofs, forms, add_cost, mul_cost, control_law, do_fit, holdout, degre
     n = ", ".join(map(str, result.dofs)) if len(result.dofs) < 8 else f"{result.dofs[0]}..{result.dofs[-1]}"
     title = f"opcount sweep: N = {n}, cost = {add_cost}*adds + {mul_cost}*mults"
 
-    emit(frame, document, fmt, output, summary, notes, title)
+    narrow = ["N", "form", "adds", "mults", "n_arith", "centralized_cost", "max_joint_cost", "eta_d", "speedup",
+              *(c for c in frame.columns if c.endswith("_ratio") or c in ("poly4", "exp"))]
+    emit(frame, document, fmt, output, summary, notes, title, narrow=narrow)
     write_plots(result, fits, plot, eta_plot, log)
