@@ -1,0 +1,71 @@
+"""Options that pick a general serial chain instead of the planar arm: --urdf / --dh, the chain's
+ends, and what is symbolic in its derivation. Shared by analyze, compare, derive, generate and
+simulate."""
+
+from __future__ import annotations
+
+import click
+
+from ..errors import InvalidInputError
+
+__all__ = ["chain_options", "chain_from_options", "ModelChoice"]
+
+
+def chain_options(f):
+    """--urdf FILE | --dh FILE.toml, --base/--tip LINK, --snap, --numeric-inertia, --symbolic-geometry."""
+    opts = [
+        click.option("--urdf", type=click.Path(dir_okay=False), default=None,
+                     help="A serial arm from a URDF file (meshes are never loaded)."),
+        click.option("--dh", "dh_file", type=click.Path(dir_okay=False), default=None,
+                     help="A serial arm from a DH table in TOML (standard or modified convention)."),
+        click.option("--base", default=None, help="With --urdf: the chain's base link (default: the root)."),
+        click.option("--tip", default=None, help="With --urdf: the chain's tip link (default: the only leaf)."),
+        click.option("--snap", type=float, default=1e-9, show_default=True,
+                     help="Geometry within this of 0 or +-1 is made exact (and exploited)."),
+        click.option("--numeric-inertia", is_flag=True,
+                     help="Bake the file's inertial parameters (and exploit their zeros); default: symbolic."),
+        click.option("--symbolic-geometry", is_flag=True,
+                     help="Keep lengths and offsets as symbols; default: numeric from the file."),
+    ]
+    for opt in reversed(opts):
+        f = opt(f)
+    return f
+
+
+class ModelChoice:
+    """What the user picked: a chain (with its derivation options) or, when None, the planar arm."""
+
+    def __init__(self, chain, numeric_inertia: bool, symbolic_geometry: bool, snap: float) -> None:
+        self.chain = chain
+        self.numeric_inertia = numeric_inertia
+        self.symbolic_geometry = symbolic_geometry
+        self.snap = snap
+
+
+def chain_from_options(urdf, dh_file, base, tip, snap, numeric_inertia, symbolic_geometry):
+    """The `ModelChoice` of --urdf/--dh, or None when neither is given (the planar arm)."""
+    if urdf and dh_file:
+        raise click.UsageError("give --urdf or --dh, not both")
+    if not urdf and not dh_file:
+        for name, value in (("--base", base), ("--tip", tip)):
+            if value is not None:
+                raise click.UsageError(f"{name} needs --urdf")
+        if numeric_inertia or symbolic_geometry:
+            raise click.UsageError("--numeric-inertia and --symbolic-geometry need --urdf or --dh")
+        return None
+    if not (0 <= snap < 1e-2):
+        raise click.BadParameter(f"must be between 0 and 0.01, got {snap}", param_hint="'--snap'")
+    if dh_file and (base or tip):
+        raise click.UsageError("--base and --tip apply to --urdf only")
+    try:
+        if urdf:
+            from ..model.urdf import chain_from_urdf
+
+            chain = chain_from_urdf(urdf, base=base, tip=tip)
+        else:
+            from ..model.dh import load_dh_toml
+
+            chain = load_dh_toml(dh_file)
+    except RecursionError:
+        raise InvalidInputError(f"{urdf or dh_file}: nested too deeply") from None
+    return ModelChoice(chain, numeric_inertia, symbolic_geometry, snap)
