@@ -1,9 +1,12 @@
 """Test helpers for generated C: a real C parser's operator count and a sanitizer driver.
 
 `c_operation_counts` preprocesses a generated .c file with the system compiler
-(against a two-line stand-in for <math.h>, because pycparser cannot read glibc's
+(against two-line stand-ins for <math.h> and <string.h>, because pycparser cannot read glibc's
 headers) and walks pycparser's AST: every binary + - * / is one operation, unary
-minus is free, calls are listed by name. Nothing here reads opcount's counts.
+minus is free, calls are listed by name. The sines and cosines a function evaluates
+(``trig``) are its sin/cos calls plus the values its batch calls ask for: ``opc_sincos_n(n,
+...)`` computes 2n, ``opc_sin_n(n, ...)`` and ``opc_cos_n(n, ...)`` n each (n must be a literal).
+Nothing here reads opcount's counts.
 """
 
 from __future__ import annotations
@@ -16,7 +19,10 @@ from pathlib import Path
 from pycparser import c_ast, c_parser
 
 MATH_STUB = "double sin(double);\ndouble cos(double);\n"
+STRING_STUB = "typedef unsigned long size_t;\nvoid *memcpy(void *, const void *, size_t);\n"
 ARITH = {"+": "adds", "-": "adds", "*": "mults", "/": "divs"}
+#: Calls a generated function may make: each is a number of sine/cosine values per count of n.
+TRIG_CALLS = {"sin": None, "cos": None, "opc_sincos_n": 2, "opc_sin_n": 1, "opc_cos_n": 1}
 
 
 class _FunctionCounter(c_ast.NodeVisitor):
@@ -25,6 +31,7 @@ class _FunctionCounter(c_ast.NodeVisitor):
         self.calls: Counter = Counter()
         self.decls: list[str] = []
         self.other_ops: Counter = Counter()
+        self.trig = 0
 
     def visit_BinaryOp(self, node):
         if node.op in ARITH:
@@ -44,7 +51,14 @@ class _FunctionCounter(c_ast.NodeVisitor):
         self.generic_visit(node)
 
     def visit_FuncCall(self, node):
-        self.calls[node.name.name] += 1
+        name = node.name.name
+        self.calls[name] += 1
+        if name in ("sin", "cos"):
+            self.trig += 1
+        elif TRIG_CALLS.get(name):
+            n = node.args.exprs[0]
+            assert isinstance(n, c_ast.Constant) and n.type == "int", f"{name}: n is not a literal"
+            self.trig += TRIG_CALLS[name] * int(n.value)
         self.generic_visit(node)
 
     def visit_Decl(self, node):
@@ -57,6 +71,7 @@ def preprocess(path: Path, workdir: Path) -> str:
     stub = workdir / "stub_include"
     stub.mkdir(exist_ok=True)
     (stub / "math.h").write_text(MATH_STUB)
+    (stub / "string.h").write_text(STRING_STUB)
     done = subprocess.run(
         ["cc", "-E", "-P", "-nostdinc", "-I", str(stub), "-I", str(path.parent), str(path)],
         capture_output=True, text=True, check=True,
@@ -74,7 +89,7 @@ def c_operation_counts(path: Path, workdir: Path) -> dict[str, dict]:
             v.visit(ext.body)
             out[ext.decl.name] = {
                 "adds": v.ops["adds"], "mults": v.ops["mults"], "divs": v.ops["divs"],
-                "calls": dict(v.calls), "locals": v.decls, "other_ops": dict(v.other_ops),
+                "calls": dict(v.calls), "trig": v.trig, "locals": v.decls, "other_ops": dict(v.other_ops),
             }
     return out
 

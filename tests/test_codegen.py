@@ -13,7 +13,7 @@ from functools import cache
 import numpy as np
 import pytest
 import sympy as sp
-from ccheck import c_operation_counts, driver_source, header_counts
+from ccheck import TRIG_CALLS, c_operation_counts, driver_source, header_counts
 from click.testing import CliRunner
 from oracles import close, rnea
 
@@ -144,8 +144,8 @@ def _check_counts(gen, tmp_path, expected_joint, expected_central, expected_id):
         parsed = c_operation_counts(path, tmp_path)[f"opc_joint_{i}_control"]
         header = header_counts(path.read_text())[None]
         assert parsed["other_ops"] == {}
-        assert set(parsed["calls"]) <= {"sin", "cos"}
-        trig = sum(parsed["calls"].values())
+        assert set(parsed["calls"]) <= set(TRIG_CALLS)
+        trig = parsed["trig"]
         ops = OpCount(parsed["adds"], parsed["mults"], parsed["divs"])
         assert ops == OpCount(header["adds"], header["mults"], header["divs"]) == expected_joint[i - 1].ops
         assert trig == header["trig"] == expected_joint[i - 1].trig
@@ -154,7 +154,8 @@ def _check_counts(gen, tmp_path, expected_joint, expected_central, expected_id):
     for name, expected in (("opc_central_control", expected_central), ("opc_inverse_dynamics", expected_id)):
         ops = OpCount(parsed[name]["adds"], parsed[name]["mults"], parsed[name]["divs"])
         assert ops == OpCount(header[name]["adds"], header[name]["mults"], header[name]["divs"]) == expected.ops
-        assert sum(parsed[name]["calls"].values()) == header[name]["trig"] == expected.trig
+        assert set(parsed[name]["calls"]) <= set(TRIG_CALLS)
+        assert parsed[name]["trig"] == header[name]["trig"] == expected.trig
     assert all(not f["adds"] and not f["mults"] for f in c_operation_counts(folder / "messages.c", tmp_path).values())
     return folder
 
@@ -190,7 +191,7 @@ def test_c_operators_equal_analyze_cli(dof, tmp_path):
     for row in joints:
         i = row["joint"]
         parsed = c_operation_counts(folder / f"joint_{i}.c", tmp_path)[f"opc_joint_{i}_control"]
-        assert (parsed["adds"], parsed["mults"], sum(parsed["calls"].values())) == (
+        assert (parsed["adds"], parsed["mults"], parsed["trig"]) == (
             row["adds"], row["mults"], row["trig"])
         assert f"cost {row['total_cost']}" in (folder / f"joint_{i}.c").read_text()
 
@@ -219,7 +220,9 @@ def test_3r_is_readable(tmp_path):
     parsed = c_operation_counts(folder / "joint_1.c", tmp_path)["opc_joint_1_control"]
     prog = form_program(3, "cse", control_law=True)
     names = [q.name for q in prog.ancestors([prog.outputs[0]])]
-    assert parsed["locals"] == ["s1", "c1", "s2", "c2", "s3", "c3", *names]
+    # The six sines and cosines in one batch call, on q[0..2] in place.
+    assert "    opc_sincos_n(3, &in->q[0], opc_sin, opc_cos);" in text
+    assert parsed["locals"] == ["opc_sin", "opc_cos", "s1", "c1", "s2", "c2", "s3", "c3", *names]
 
 
 # --- baked parameters ----------------------------------------------------------------------------
@@ -408,7 +411,7 @@ def test_cli_writes_files_and_refuses_non_empty_folder(tmp_path):
     result = runner.invoke(cli, ["generate", "--dof", "3", "--out", str(out)])
     assert result.exit_code == 0, result.output
     names = {"opcount_arm.h", "joint_1.c", "joint_2.c", "joint_3.c", "central.c", "messages.h", "messages.c",
-             "Makefile", "CMakeLists.txt", "README.md"}
+             "opcount_trig.h", "opcount_trig.c", "Makefile", "CMakeLists.txt", "README.md"}
     assert {p.name for p in out.iterdir()} == names
     assert sorted(p.name for p in tmp_path.iterdir()) == ["arm"]  # no temporary left behind
     before = {p.name: p.read_bytes() for p in out.iterdir()}

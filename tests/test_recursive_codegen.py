@@ -10,7 +10,7 @@ from functools import cache
 
 import numpy as np
 import pytest
-from ccheck import c_operation_counts, header_counts
+from ccheck import TRIG_CALLS, c_operation_counts, header_counts
 from click.testing import CliRunner
 from oracles import rnea
 
@@ -88,7 +88,8 @@ def test_hand_written_driver_compiled_by_gcc(tmp_path):
     folder = write_generated(code, tmp_path / "gen")
     (tmp_path / "main.c").write_text(DRIVER)
     exe = tmp_path / "driver"
-    sources = [str(p) for p in sorted(folder.glob("joint_*.c"))]
+    # the joints' steps and the trig unit they call (chain.c is replaced by the driver)
+    sources = [str(p) for p in sorted(folder.glob("joint_*.c"))] + [str(folder / "opcount_trig.c")]
     subprocess.run([CC, *STRICT_FLAGS, "-I", str(folder), str(tmp_path / "main.c"), *sources, "-o", str(exe), "-lm"],
                    check=True, capture_output=True, text=True)
     rng = np.random.default_rng(5)
@@ -113,8 +114,8 @@ def test_operators_in_the_c_are_the_hand_count(tmp_path, dof):
         for fn in (f"opc_k{i}_forward", f"opc_k{i}_backward"):
             f = parsed[fn]
             assert (f["adds"], f["mults"], f["divs"]) == (header[fn]["adds"], header[fn]["mults"], 0)
-            assert set(f["calls"]) <= {"sin", "cos"} and not f["other_ops"]
-            assert sum(f["calls"].values()) == header[fn]["trig"]
+            assert set(f["calls"]) <= set(TRIG_CALLS) and not f["other_ops"]
+            assert f["trig"] == header[fn]["trig"]
             total[0] += f["adds"]
             total[1] += f["mults"]
         kind = "first" if i == 1 else "last" if i == dof else "interior"
@@ -150,7 +151,7 @@ def test_generate_cli(tmp_path, monkeypatch):
     assert res.exit_code == 0, res.output
     names = sorted(p.name for p in (tmp_path / "gen").iterdir())
     assert names == ["CMakeLists.txt", "Makefile", "README.md", "chain.c", "joint_1.c", "joint_2.c", "joint_3.c",
-                     "opcount_arm.h"]
+                     "opcount_arm.h", "opcount_trig.c", "opcount_trig.h"]
     bad = runner.invoke(cli, ["generate", "--dof", "3", "--form", "recursive", "--out", "g2", "--bake-params"],
                         catch_exceptions=False)
     assert bad.exit_code == 2 and len(bad.stderr.strip().splitlines()) == 1

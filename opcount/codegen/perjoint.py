@@ -69,6 +69,7 @@ from ..export import probe_folder
 from ..model.arm import PlanarArm, check_dof
 from ..version import __version__
 from .printer import ArmCPrinter
+from .trig import TRIG_FILES, trig_lines
 
 __all__ = [
     "GENERATED_FORMS",
@@ -112,6 +113,7 @@ TEMPLATES = (
     ("messages.h.j2", "messages.h"),
     ("messages.c.j2", "messages.c"),
     ("central.c.j2", "central.c"),
+    *TRIG_FILES,
     ("Makefile.j2", "Makefile"),
     ("README.md.j2", "README.md"),
 )
@@ -332,18 +334,16 @@ class _Emitter:
         leaves = {r for r in roots if r not in names}
         for qty in quantities:
             leaves.update(sym for sym in qty.operands if sym not in names)
-        trig = [
-            f"const double {sym.name} = {fn}({self._state}q[{k}]);"
-            for sym, fn, k in sorted(self._trig, key=lambda t: (t[2], t[1] != "sin"))
-            if sym in leaves
-        ]
+        used = sorted((t for t in self._trig if t[0] in leaves), key=lambda t: t[2])
+        sines = [(sym.name, f"{self._state}q[{k}]") for sym, fn, k in used if fn == "sin"]
+        cosines = [(sym.name, f"{self._state}q[{k}]") for sym, fn, k in used if fn == "cos"]
         return {
-            "trig": trig,
+            "trig": trig_lines(sines, cosines),
             "lines": [self.line(q) for q in quantities],
             "unused": [name for name, syms in self._args.items() if not leaves & syms],
             "ops": dag_count(quantities),
             "control": dag_count(q for q in quantities if _is_control(q)),
-            "ntrig": len(trig),
+            "ntrig": len(used),
         }
 
 

@@ -42,6 +42,7 @@ from ..model.arm import check_dof
 from ..version import __version__
 from .perjoint import CMAKE_FILE, MARKER, FunctionCount, GeneratedCode, cmake_lists, joint_file
 from .printer import ArmCPrinter
+from .trig import TRIG_FILES, trig_lines
 
 __all__ = ["RECURSIVE_TEMPLATES", "generate_recursive", "RecursiveLibrary", "load_recursive", "recursive_law"]
 
@@ -50,6 +51,7 @@ __all__ = ["RECURSIVE_TEMPLATES", "generate_recursive", "RecursiveLibrary", "loa
 RECURSIVE_TEMPLATES = (
     ("recursive_arm.h.j2", "opcount_arm.h"),
     ("recursive_chain.c.j2", "chain.c"),
+    *TRIG_FILES,
     ("recursive_Makefile.j2", "Makefile"),
     ("recursive_README.md.j2", "README.md"),
 )
@@ -99,7 +101,7 @@ def _step_body(step: Step, dof: int, received: dict[sp.Symbol, str], local_memor
     names = {**_own_fields(i, dof), **received, **local_memory}
     computed = {q.symbol for q in step.quantities}
     leaves = {s for q in step.quantities for s in q.operands if s not in computed}
-    trig = []
+    trig: dict[str, list[tuple[str, str]]] = {"sin": [], "cos": []}
     for k in range(dof):
         for sym, fn in ((sines[k], "sin"), (cosines[k], "cos")):
             if sym in leaves:
@@ -107,10 +109,11 @@ def _step_body(step: Step, dof: int, received: dict[sp.Symbol, str], local_memor
                 source = names.get(angle)
                 if source is None:
                     raise AssertionError(f"{step.name} needs {sym} but holds no q{k + 1}")
-                trig.append(f"const double {sym.name} = {fn}({source});")
+                trig[fn].append((sym.name, source))
     printer = _StepPrinter(dof, names)
     lines = [{"code": printer.statement(q.name, q.expr), "comment": q.description} for q in step.quantities]
-    return {"trig": trig, "lines": lines, "names": names, "computed": computed}
+    return {"trig": trig_lines(trig["sin"], trig["cos"]), "ntrig": len(trig["sin"]) + len(trig["cos"]),
+            "lines": lines, "names": names, "computed": computed}
 
 
 def _value(sym: sp.Symbol, body: dict) -> str:
@@ -163,9 +166,9 @@ def generate_recursive(dof: int, add_cost: float | int = 1, mul_cost: float | in
         f_ops, b_ops = fwd.ops, bwd.ops
         control = lambda st: dag_count(q for q in st.quantities if q.name.startswith("u_"))  # noqa: E731
         fc_f = FunctionCount(joint_file(i), f"opc_k{i}_forward", f"{i}.forward", f_ops, control(fwd),
-                             len(f_body["trig"]), f_ops.cost(add_cost, mul_cost))
+                             f_body["ntrig"], f_ops.cost(add_cost, mul_cost))
         fc_b = FunctionCount(joint_file(i), f"opc_k{i}_backward", f"{i}.backward", b_ops, control(bwd),
-                             len(b_body["trig"]), b_ops.cost(add_cost, mul_cost))
+                             b_body["ntrig"], b_ops.cost(add_cost, mul_cost))
         counts += [fc_f, fc_b]
         joints.append({
             "index": i,

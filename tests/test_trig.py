@@ -1,0 +1,147 @@
+"""The batched sines and cosines of the generated C (opcount_trig.c, codegen.trig): the statements
+a function opens with, and both builds of the unit (vector where the platform allows, scalar
+everywhere) against libm's sin and cos, which Python's math module calls."""
+
+from __future__ import annotations
+
+import math
+import platform
+import shutil
+import subprocess
+
+import numpy as np
+import pytest
+
+from opcount.codegen.perjoint import generate
+from opcount.codegen.trig import trig_lines
+
+# --- the statements -----------------------------------------------------------------------------
+
+
+def test_consecutive_angles_are_passed_in_place():
+    lines = trig_lines([("s2", "q[1]"), ("s3", "q[2]")], [("c2", "q[1]"), ("c3", "q[2]")])
+    assert lines == [
+        "double opc_sin[2], opc_cos[2];",
+        "opc_sincos_n(2, &q[1], opc_sin, opc_cos);",
+        "const double s2 = opc_sin[0];", "const double c2 = opc_cos[0];",
+        "const double s3 = opc_sin[1];", "const double c3 = opc_cos[1];",
+    ]
+
+
+def test_scattered_angles_are_gathered_and_lone_sines_and_cosines_batched_apart():
+    lines = trig_lines([("s1", "own->q"), ("s3", "in->q3")], [("c1", "own->q"), ("c4", "q[3]")])
+    assert lines == [
+        "const double opc_sincos_x[1] = {own->q};",
+        "double opc_sin[1], opc_cos[1];",
+        "opc_sincos_n(1, opc_sincos_x, opc_sin, opc_cos);",
+        "const double opc_sin_only_x[1] = {in->q3};",
+        "double opc_sin_only[1];",
+        "opc_sin_n(1, opc_sin_only_x, opc_sin_only);",
+        "double opc_cos_only[1];",
+        "opc_cos_n(1, &q[3], opc_cos_only);",
+        "const double s1 = opc_sin[0];", "const double c1 = opc_cos[0];",
+        "const double s3 = opc_sin_only[0];",
+        "const double c4 = opc_cos_only[0];",
+    ]
+
+
+def test_no_trig_no_lines():
+    assert trig_lines([], []) == []
+
+
+def test_non_consecutive_elements_of_one_array_are_gathered():
+    lines = trig_lines([("s1", "q[0]"), ("s3", "q[2]")], [("c1", "q[0]"), ("c3", "q[2]")])
+    assert lines[0] == "const double opc_sincos_x[2] = {q[0], q[2]};"
+
+
+# --- the compiled unit against libm ---------------------------------------------------------------
+
+CC = shutil.which("cc") or shutil.which("gcc")
+
+
+def _gcc(cc: str | None) -> bool:
+    """Whether `cc` is GCC itself (clang defines __GNUC__ too)."""
+    if cc is None:
+        return False
+    macros = subprocess.run([cc, "-dM", "-E", "-x", "c", "/dev/null"], capture_output=True, text=True).stdout
+    return "__GNUC__" in macros and "__clang__" not in macros
+
+
+# Where opcount_trig.c picks the vector build by itself (GCC, x86-64 Linux, glibc).
+VECTOR_PLATFORM = (platform.system() == "Linux" and platform.machine() == "x86_64" and _gcc(CC)
+                   and platform.libc_ver()[0] == "glibc")
+
+
+def _angles() -> np.ndarray:
+    rng = np.random.default_rng(7)
+    near_pi = np.round(rng.uniform(-100, 100, 4000)) * math.pi + rng.uniform(-1e-9, 1e-9, 4000)
+    return np.concatenate([
+        rng.uniform(-4, 4, 20000), rng.uniform(-1e3, 1e3, 4000), rng.uniform(-1e-6, 1e-6, 2000), near_pi,
+        [0.0, -0.0, math.pi, -math.pi, math.pi / 2, 1e-300, 5e-324, 1e5, -1e6],
+    ])
+
+
+@pytest.fixture(scope="module", params=["default", "scalar"])
+def trig_unit(request, tmp_path_factory):
+    import cffi
+
+    if CC is None:
+        pytest.skip("no C compiler")
+    files = generate(1).files
+    work = tmp_path_factory.mktemp(f"trig-{request.param}")
+    for name in ("opcount_trig.c", "opcount_trig.h"):
+        (work / name).write_text(files[name])
+    lib = work / "libtrig.so"
+    flags = ["-DOPC_TRIG_SCALAR"] if request.param == "scalar" else []
+    subprocess.run([CC, "-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-pedantic", "-fPIC", "-shared", *flags,
+                    str(work / "opcount_trig.c"), "-o", str(lib), "-lm"], check=True)
+    ffi = cffi.FFI()
+    ffi.cdef("void opc_sincos_n(int, const double *, double *, double *);"
+             "void opc_sin_n(int, const double *, double *); void opc_cos_n(int, const double *, double *);"
+             "int opc_trig_vectorised(void);")
+    return request.param, ffi, ffi.dlopen(str(lib)), lib
+
+
+def _agree(got: np.ndarray, ref: np.ndarray) -> None:
+    zero = ref == 0
+    assert np.all(got[zero] == 0)
+    rel = np.abs(got[~zero] - ref[~zero]) / np.abs(ref[~zero])
+    assert np.all(rel <= 1e-15), rel.max()
+
+
+def test_batches_equal_libm_to_1e_15_relative(trig_unit):
+    build, ffi, lib, _ = trig_unit
+    x = _angles()
+    n = len(x)
+    s, c = np.empty(n), np.empty(n)
+    xs = ffi.from_buffer("double[]", x)
+    lib.opc_sincos_n(n, xs, ffi.from_buffer("double[]", s), ffi.from_buffer("double[]", c))
+    ref_s, ref_c = np.array([math.sin(v) for v in x]), np.array([math.cos(v) for v in x])
+    _agree(s, ref_s)
+    _agree(c, ref_c)
+    # every length from 0 to 20 (vector bodies and their scalar remainders), and the single batches
+    for m in range(21):
+        s1, c1 = np.full(m + 1, 7.0), np.full(m + 1, 7.0)
+        lib.opc_sin_n(m, xs, ffi.from_buffer("double[]", s1))
+        lib.opc_cos_n(m, xs, ffi.from_buffer("double[]", c1))
+        _agree(s1[:m], ref_s[:m])
+        _agree(c1[:m], ref_c[:m])
+        assert s1[m] == 7.0 and c1[m] == 7.0  # nothing written past n
+    if build == "scalar":
+        assert np.array_equal(s, ref_s) and np.array_equal(c, ref_c)  # it is libm
+
+
+def test_which_build(trig_unit):
+    build, _, lib, path = trig_unit
+    nm = shutil.which("nm")
+    symbols = subprocess.run([nm, "-D", str(path)], capture_output=True, text=True).stdout if nm else ""
+    if build == "scalar" or not VECTOR_PLATFORM:
+        # forced, or a compiler/libc without libmvec: libm's scalar calls
+        assert lib.opc_trig_vectorised() == 0
+        assert "_ZGV" not in symbols
+    else:
+        # GCC on x86-64 glibc: libmvec's 2-, 4- and 8-wide sin and cos, one chosen at load time.
+        assert lib.opc_trig_vectorised() == 1
+        if nm:
+            for name in ("_ZGVbN2v_sin", "_ZGVdN4v_sin", "_ZGVeN8v_sin", "_ZGVdN4v_cos"):
+                assert name in symbols
