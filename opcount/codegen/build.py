@@ -1,8 +1,10 @@
 """Compile generated C controllers with the system compiler and call them from Python.
 
 The very files `opcount generate` writes are compiled into a shared library
-(``cc -std=c99 -O2 -Wall -Wextra -Werror -pedantic -fPIC -shared *.c -lm``, run
-with `subprocess`, never a shell) and loaded with cffi in ABI mode; the cffi
+(``cc -std=c99 -O2 -Wall -Wextra -Werror -pedantic -fPIC -c`` per file, as many at
+once as there are processors, then ``cc -shared *.o -lm``; run with `subprocess`,
+never a shell) and loaded with cffi in ABI mode; ``load_generated(code, part=...)``
+compiles only the central controller or only the joint controllers (`part_sources`); the cffi
 declarations are the generated headers themselves, preprocessed by the same
 compiler (``cc -E -P``), so Python sees exactly the C prototypes.
 
@@ -44,7 +46,8 @@ import shutil
 import subprocess
 import tempfile
 import weakref
-from collections.abc import Sequence
+from collections.abc import Callable, Iterable, Sequence
+from concurrent.futures import ThreadPoolExecutor, as_completed
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -64,12 +67,18 @@ __all__ = [
     "compile_folder",
     "load_folder",
     "load_generated",
+    "part_sources",
+    "PARTS",
 ]
 
 #: The flags the generated code must compile clean under.
 STRICT_FLAGS = ("-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-pedantic")
 
 _HEADERS = ("opcount_arm.h", "messages.h")
+
+#: What `load_generated` can build: everything, the central controller, the joint controllers.
+PARTS = ("all", "central", "joints")
+TRIG_SOURCE = "opcount_trig.c"
 
 
 class CompilerNotFound(OpcountError):
@@ -104,8 +113,12 @@ def _run(argv: list[str], what: str, stdin: str | None = None) -> str:
 
 
 def compile_folder(folder: str | Path, output: str | Path, cc=None, flags: Sequence[str] = STRICT_FLAGS,
-                   extra: Sequence[str] = ()) -> Path:
-    """Compile every ``*.c`` of a generated `folder` into the shared library `output`.
+                   extra: Sequence[str] = (), sources: Sequence[str] | None = None, jobs: int | None = None,
+                   progress: Callable[[Iterable, int], Iterable] | None = None) -> Path:
+    """Compile the ``*.c`` of a generated `folder` (or only `sources`) into the shared library `output`.
+
+    Each file is compiled to an object on its own, `jobs` at a time (default: one per processor),
+    then the objects are linked with ``-lm``.
 
     Parameters
     ----------
@@ -119,14 +132,46 @@ def compile_folder(folder: str | Path, output: str | Path, cc=None, flags: Seque
         Warning and language flags; the default treats every warning as an error.
     extra : sequence of str
         More flags (e.g. ``["-fsanitize=address,undefined"]``).
+    sources : sequence of str, optional
+        File names in `folder` to compile (default: every ``*.c``), e.g. from `part_sources`.
+    jobs : int, optional
+        Compilers run at once.
+    progress : callable, optional
+        ``progress(iterable, total)`` wraps the files as they finish (a progress bar).
     """
     folder = Path(folder)
-    sources = sorted(str(p) for p in folder.glob("*.c"))
-    if not sources or not (folder / "opcount_arm.h").is_file():
-        raise BuildError(f"{folder} holds no generated controllers (opcount_arm.h and *.c)")
+    names = sorted(p.name for p in folder.glob("*.c")) if sources is None else list(sources)
+    missing = [n for n in names if not (folder / n).is_file()]
+    if not names or missing or not (folder / "opcount_arm.h").is_file():
+        what = f" (missing: {', '.join(missing)})" if missing else ""
+        raise BuildError(f"{folder} holds no generated controllers (opcount_arm.h and *.c){what}")
     compiler = find_compiler(cc)
-    argv = [*compiler, *flags, *extra, "-fPIC", "-shared", "-I", str(folder), *sources, "-o", str(output), "-lm"]
-    _run(argv, "compiling the generated C")
+    objects = Path(tempfile.mkdtemp(prefix=".objects-", dir=Path(output).parent))
+    try:
+        def one(name: str) -> str:
+            obj = str(objects / (name[:-2] + ".o"))
+            _run([*compiler, *flags, *extra, "-fPIC", "-I", str(folder), "-c", str(folder / name), "-o", obj],
+                 f"compiling {name}")
+            if not os.path.isfile(obj):  # e.g. CC="gcc -fsyntax-only": exit 0, nothing written
+                raise BuildError(f"compiling the generated C: the compiler ({' '.join(compiler)}) exited 0 "
+                                 f"but produced no library ({name} gave no object file)")
+            return obj
+
+        workers = max(1, min(len(names), jobs or os.cpu_count() or 1))
+        with ThreadPoolExecutor(workers) as pool:
+            futures = [pool.submit(one, n) for n in names]
+            done = as_completed(futures)
+            try:
+                for future in (progress(done, len(names)) if progress else done):
+                    future.result()
+            except BaseException:
+                for f in futures:
+                    f.cancel()
+                raise
+        objs = [str(objects / (n[:-2] + ".o")) for n in names]
+        _run([*compiler, *extra, "-shared", *objs, "-o", str(output), "-lm"], "linking the generated C")
+    finally:
+        shutil.rmtree(objects, ignore_errors=True)
     if not Path(output).is_file():  # e.g. CC="gcc -fsyntax-only": exit 0, nothing written
         raise BuildError(f"compiling the generated C: the compiler ({' '.join(compiler)}) exited 0 "
                          f"but produced no library")
@@ -193,7 +238,18 @@ class CompiledArm:
         if workdir is not None:  # removed with the object (or at exit), explicitly: no ResourceWarning
             weakref.finalize(self, workdir.cleanup)
         self.dof = self.ffi.typeof("opc_inputs").fields[0][1].type.length
-        self._joints = [getattr(self.lib, f"opc_joint_{i}_control") for i in range(1, self.dof + 1)]
+        self._joint_fns: list | None = None  # looked up on first use: a library may hold central.c only
+
+    @property
+    def joint_functions(self) -> list:
+        """The cffi functions opc_joint_1_control .. opc_joint_N_control (looked up on first use)."""
+        if self._joint_fns is None:
+            try:
+                self._joint_fns = [getattr(self.lib, f"opc_joint_{i}_control") for i in range(1, self.dof + 1)]
+            except AttributeError:
+                raise InvalidInputError(f"{self.path} was built without the joint controllers "
+                                        "(it was loaded with part=\"central\")") from None
+        return self._joint_fns
 
     def __repr__(self) -> str:
         return f"CompiledArm(dof={self.dof}, path={str(self.path)!r})"
@@ -237,12 +293,12 @@ class CompiledArm:
             k = None
         if k is None or not 1 <= k <= self.dof:
             raise InvalidInputError(f"joint must be 1..{self.dof}, got {i!r}")
-        return float(self._joints[k - 1](self._params(arm), self._gains(gains), self._inputs(inputs)))
+        return float(self.joint_functions[k - 1](self._params(arm), self._gains(gains), self._inputs(inputs)))
 
     def joint_controls(self, arm, gains: Gains, inputs: ControlInputs) -> np.ndarray:
         """Every joint controller's torque, each from its own function."""
         p, k, x = self._params(arm), self._gains(gains), self._inputs(inputs)
-        return np.array([float(f(p, k, x)) for f in self._joints])
+        return np.array([float(f(p, k, x)) for f in self.joint_functions])
 
 
 def load_folder(folder: str | Path, cc=None, extra: Sequence[str] = ()):
@@ -265,12 +321,30 @@ def load_folder(folder: str | Path, cc=None, extra: Sequence[str] = ()):
     return CompiledArm(library, declarations, work)  # compile_folder refused a folder without the header
 
 
-def load_generated(code, cc=None, extra: Sequence[str] = ()) -> CompiledArm:
-    """Write a `codegen.GeneratedCode` to a temporary folder, compile it and load it."""
+def part_sources(code, part: str = "all") -> list[str] | None:
+    """The files of `code` (a `codegen.GeneratedCode` of the joints layout) one part needs:
+    ``"all"`` (None: every file), ``"central"`` (opc_central_control, opc_inverse_dynamics) or
+    ``"joints"`` (every opc_joint_<i>_control); the neighbour messages are in ``"all"`` only."""
+    if part not in PARTS:
+        raise InvalidInputError(f"unknown part {part!r}; choose from {', '.join(PARTS)}")
+    if part == "all":
+        return None
+    if part == "central":
+        return ["central.c", TRIG_SOURCE]
+    return sorted((n for n in code.files if n.startswith("joint_") and n.endswith(".c")),
+                  key=lambda n: int(n[6:-2])) + [TRIG_SOURCE]
+
+
+def load_generated(code, cc=None, extra: Sequence[str] = (), part: str = "all", jobs: int | None = None,
+                   progress: Callable[[Iterable, int], Iterable] | None = None) -> CompiledArm:
+    """Write a `codegen.GeneratedCode` to a temporary folder, compile it (or only `part`, see
+    `part_sources`; `jobs` and `progress` as for `compile_folder`) and load it."""
+    sources = part_sources(code, part)
     work = tempfile.TemporaryDirectory(prefix="opcount-build-")
     src = Path(work.name) / "src"
     src.mkdir()
     for name, text in code.files.items():
         (src / name).write_text(text, encoding="utf-8")
-    library = compile_folder(src, Path(work.name) / "libopcount_arm.so", cc=cc, extra=extra)
+    library = compile_folder(src, Path(work.name) / "libopcount_arm.so", cc=cc, extra=extra, sources=sources,
+                             jobs=jobs, progress=progress)
     return CompiledArm(library, _declarations(src, cc), work)

@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
+from contextvars import ContextVar
 from dataclasses import dataclass, field
 from functools import lru_cache
 from typing import Any
@@ -203,31 +204,46 @@ def python_law(arm: PlanarArm, form: str, kp: Sequence[float], kv: Sequence[floa
     return ControlLaw(form, "python", joint, central, joints)
 
 
+#: ``progress(iterable, total, description)`` for the compiler runs of the current `c_law` call
+#: (set around it by `make_controller`; a context variable, so the cached builder stays a function of N).
+_BUILD_PROGRESS: ContextVar[Callable | None] = ContextVar("build_progress", default=None)
+
+
 @lru_cache(maxsize=16)
-def _compiled(dof: int, form: str):
+def _compiled(dof: int, form: str, part: str = "all"):
     """The generated controllers of (N, form), compiled once per process (parameters and gains
-    are run-time arguments of the generated functions, so one library serves every arm)."""
+    are run-time arguments of the generated functions, so one library serves every arm); `part`
+    (``opcount.codegen.build.PARTS``) limits the build to what a controller calls."""
     from ..codegen.build import load_generated
     from ..codegen.perjoint import generate
 
-    return load_generated(generate(dof, form))
+    bar = _BUILD_PROGRESS.get()
+
+    def shown(label: str):
+        return None if bar is None else (lambda it, total: bar(it, total, label))
+
+    code = generate(dof, form, progress=shown(f"generating the C ({form}, N = {dof})"))
+    what = "joint controllers" if part == "joints" else "central controller" if part == "central" else "C"
+    return load_generated(code, part=part, progress=shown(f"compiling the {what} (N = {dof})"))
 
 
-def c_law(arm: PlanarArm, form: str, kp: Sequence[float], kv: Sequence[float]) -> ControlLaw:
+def c_law(arm: PlanarArm, form: str, kp: Sequence[float], kv: Sequence[float], part: str = "all") -> ControlLaw:
     """The generated C of `form` (``opcount generate --form cse|paper``), compiled and loaded.
 
     ``joint(i, ...)`` calls ``opc_joint_<i>_control`` and ``central(...)`` calls
     ``opc_central_control``, through cffi, with the structs of ``opcount_arm.h`` allocated once.
+    With ``part="central"`` only central.c is compiled (``joint``/``joints`` then raise), with
+    ``part="joints"`` only the joint files (``central`` raises).
     Raises `OpcountError` (`cbuild.CompilerNotFound`, `cbuild.BuildError`) if it cannot be built.
     """
-    compiled = _compiled(arm.dof, form)
+    compiled = _compiled(arm.dof, form, part)
     ffi, lib, n = compiled.ffi, compiled.lib, arm.dof
     params = ffi.new("opc_arm_params *", {"m": list(arm.masses), "l": list(arm.lengths), "g": arm.gravity})
     gains = ffi.new("opc_gains *", {"kp": [float(v) for v in kp], "kv": [float(v) for v in kv]})
     inputs = ffi.new("opc_inputs *")
     tau = ffi.new("double[]", n)
-    functions = [getattr(lib, f"opc_joint_{i}_control") for i in range(1, n + 1)]
-    central_fn = lib.opc_central_control
+    functions = compiled.joint_functions if part != "central" else []
+    central_fn = lib.opc_central_control if part != "joints" else None
     unpack = ffi.unpack
 
     def fill(q, qd, q_des, qd_des, qdd_des):
@@ -238,6 +254,8 @@ def c_law(arm: PlanarArm, form: str, kp: Sequence[float], kv: Sequence[float]) -
         inputs.qdd_des[0:n] = qdd_des
 
     def joint(i, q, qd, q_des, qd_des, qdd_des):
+        if not functions:
+            raise InvalidInputError("this law was built with the central controller only (part='central')")
         fill(q, qd, q_des, qd_des, qdd_des)
         return functions[i - 1](params, gains, inputs)
 
@@ -247,6 +265,8 @@ def c_law(arm: PlanarArm, form: str, kp: Sequence[float], kv: Sequence[float]) -
         return [f(params, gains, inputs) for f in functions]
 
     def central(q, qd, q_des, qd_des, qdd_des):
+        if central_fn is None:
+            raise InvalidInputError("this law was built with the joint controllers only (part='joints')")
         fill(q, qd, q_des, qd_des, qdd_des)
         central_fn(params, gains, inputs, tau)
         return unpack(tau, n)
@@ -254,13 +274,14 @@ def c_law(arm: PlanarArm, form: str, kp: Sequence[float], kv: Sequence[float]) -
     return ControlLaw(form, "c", joint, central, joints, (compiled, params, gains, inputs, tau))
 
 
-def make_law(arm: PlanarArm, form: str, kp, kv, backend: str = "auto") -> tuple[ControlLaw, str | None]:
-    """`c_law` if it works (unless ``backend="python"``), else `python_law` and the reason."""
+def make_law(arm: PlanarArm, form: str, kp, kv, backend: str = "auto", part: str = "all"
+             ) -> tuple[ControlLaw, str | None]:
+    """`c_law` (of `part`) if it works (unless ``backend="python"``), else `python_law` and the reason."""
     if backend not in ("auto", "c", "python"):
         raise InvalidInputError(f"unknown backend {backend!r}; choose from auto, c, python")
     if backend != "python":
         try:
-            return c_law(arm, form, kp, kv), None
+            return c_law(arm, form, kp, kv, part), None
         except OpcountError as exc:
             if backend == "c":
                 raise
@@ -342,8 +363,21 @@ def default_pid_gains(arm: PlanarArm, q_ref, kp) -> tuple[tuple[float, ...], tup
     return tuple(out_p), tuple(out_v), tuple(out_i)
 
 
-def make_controller(name: str, arm: PlanarArm, kp, kv, pid_gains=None, backend: str = "auto"):
-    """Build controller `name`; returns (controller, note or None about a Python fallback)."""
+def make_controller(name: str, arm: PlanarArm, kp, kv, pid_gains=None, backend: str = "auto",
+                    progress: Callable[[Any, int, str], Any] | None = None):
+    """Build controller `name`; returns (controller, note or None about a Python fallback).
+
+    Only what the controller calls is compiled: ``central`` central.c, ``distributed`` and
+    ``paper`` the joint files. `progress` (``progress(iterable, total, description)``) shows the
+    compiler runs."""
+    token = _BUILD_PROGRESS.set(progress)
+    try:
+        return _make_controller(name, arm, kp, kv, pid_gains, backend)
+    finally:
+        _BUILD_PROGRESS.reset(token)
+
+
+def _make_controller(name: str, arm: PlanarArm, kp, kv, pid_gains, backend: str):
     if name == "pid":
         if pid_gains is None:
             raise InvalidInputError("pid needs gains (see default_pid_gains)")
@@ -355,5 +389,6 @@ def make_controller(name: str, arm: PlanarArm, kp, kv, pid_gains=None, backend: 
         return ModelBasedController(name, law, True, arm.dof), reason
     if name not in CONTROLLERS:
         raise InvalidInputError(f"unknown controller {name!r}; choose from {', '.join(CONTROLLERS)}")
-    law, reason = make_law(arm, "paper" if name == "paper" else "cse", kp, kv, backend)
+    part = "central" if name == "central" else "joints"
+    law, reason = make_law(arm, "paper" if name == "paper" else "cse", kp, kv, backend, part)
     return ModelBasedController(name, law, name != "central", arm.dof), reason

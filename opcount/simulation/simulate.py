@@ -25,7 +25,9 @@ sample, is stopped and reported as diverged, with when and why; it gets no error
 The amount of work is bounded before anything is built or allocated (`check_work`): a run of one
 controller takes at most `MAX_SAMPLES` controller samples (each one a call from Python) and
 `max_plant_steps` (N) plant steps, counted after the plant step is reduced for the fastest
-closed-loop rate (every step's state is kept).
+closed-loop rate (every step's state is kept). So is the build (`check_build`): on the C backend
+the model-based controllers are generated and compiled only up to N = `MAX_COMPILED_DOF`, and only
+the files a controller calls (``central``: central.c; ``distributed``, ``paper``: the joint files).
 """
 
 from __future__ import annotations
@@ -61,6 +63,9 @@ __all__ = [
     "DEFAULT_DURATION",
     "DEFAULT_DIVERGENCE_LIMIT",
     "MAX_SAMPLES",
+    "MAX_COMPILED_DOF",
+    "COMPILED_CONTROLLERS",
+    "check_build",
     "MAX_PLANT_STEPS",
     "MAX_RATE",
     "max_plant_steps",
@@ -85,6 +90,11 @@ DEFAULT_DIVERGENCE_LIMIT = 10.0  # rad
 # Limits per controller run. A sample costs ~20 us of Python (2e6: ~40 s; the default pid run is
 # 0.48e6); a kept plant step ~180 bytes on the 3R arm (1e7: ~2 GB), and the state grows with N.
 MAX_SAMPLES = 2_000_000
+#: The largest N whose generated controllers a simulation compiles (docs/build_times.md: at N = 48,
+#: central.c alone takes gcc about ... s); beyond it `check_build` refuses the C backend.
+MAX_COMPILED_DOF = 64
+#: The controllers that run generated C.
+COMPILED_CONTROLLERS = ("distributed", "central", "paper", "recursive")
 MAX_PLANT_STEPS = 10_000_000  # for N <= 3; 3e7 / N above (`max_plant_steps`)
 MAX_RATE = 1e10  # rad/s: |initial rate error|; above the fastest desired rate, 2 pi 1e6 Hz x 1e3 rad
 
@@ -604,7 +614,7 @@ def simulate(scenario: Scenario, controllers: Sequence[str] = CONTROLLERS, timin
                      f"it is integrated in Python (slower)")
     runs = []
     for name, (ts, td, cost, basis) in timings.items():
-        ctrl, reason = make_controller(name, arm, scenario.kp, scenario.kv, pid_gains, backend)
+        ctrl, reason = make_controller(name, arm, scenario.kp, scenario.kv, pid_gains, backend, progress)
         if reason:
             notes.append(f"{name}: the generated C could not be used ({reason}); the same program ran in Python")
         # one bar per controller, named by it (the caller's `progress` may relabel: the sweep does)
@@ -643,7 +653,21 @@ def _check_inputs(scenario, controllers, timing, plant_step, backend, divergence
         names = (controllers,) if isinstance(controllers, str) else tuple(controllers)
     except TypeError:
         raise InvalidInputError(f"controllers must be a sequence of names, got {controllers!r}") from None
+    check_build(names, scenario.arm.dof, backend)
     return names, _time("plant step", plant_step, positive=True), limit
+
+
+def check_build(controllers: Sequence[str], dof: int, backend: str) -> None:
+    """Refuse, before anything is generated, a run whose controllers' C would take gcc too long:
+    an N above `MAX_COMPILED_DOF` with a model-based controller on the C backend (``auto`` or ``c``)."""
+    compiled = [name for name in controllers if name in COMPILED_CONTROLLERS]
+    if backend == "python" or not compiled or dof <= MAX_COMPILED_DOF:
+        return
+    raise InvalidInputError(
+        f"N = {dof} is above {MAX_COMPILED_DOF}, the largest arm whose generated controllers "
+        f"({', '.join(compiled)}) are compiled for a simulation: gcc's time grows about as N^3 "
+        f"(see docs/build_times.md); use --backend python (slow), or fewer joints, "
+        f"or run only pid")
 
 
 def _check_all(scenario: Scenario, controllers: Sequence[str], timing: Timing, plant_step: float):
