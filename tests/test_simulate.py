@@ -616,3 +616,54 @@ def test_load_folder_of_the_recursive_form(tmp_path):
     (tmp_path / "other" / "a.c").write_text("int x;\n")
     with pytest.raises(InvalidInputError, match="declares no opc_inputs"):
         load_folder(tmp_path / "other")
+
+
+# --- what a simulation builds -------------------------------------------------------------------
+
+
+def test_each_controller_compiles_only_what_it_calls(fresh_builds):
+    from opcount.codegen.build import part_sources
+    from opcount.codegen.perjoint import generate
+    from opcount.simulation import controllers
+
+    code = generate(3)
+    assert part_sources(code, "central") == ["central.c", "opcount_trig.c"]
+    assert part_sources(code, "joints") == ["joint_1.c", "joint_2.c", "joint_3.c", "opcount_trig.c"]
+    assert part_sources(code, "all") is None
+    arm = random_arm(2, 3)
+    rng = np.random.default_rng(1)
+    args = [rng.normal(size=3).tolist() for _ in range(5)]
+    kp, kv = [100.0] * 3, [20.0] * 3
+    seen = []
+
+    def progress(it, total, label):
+        seen.append((total, label))
+        yield from it
+
+    central, _ = controllers.make_controller("central", arm, kp, kv, progress=progress)
+    distributed, _ = controllers.make_controller("distributed", arm, kp, kv, progress=progress)
+    assert controllers._compiled.cache_info().currsize == 2  # two libraries: central.c, and the joints
+    assert (2, "compiling the central controller (N = 3)") in seen
+    assert (4, "compiling the joint controllers (N = 3)") in seen
+    lib_c = controllers._compiled(3, "cse", "central")
+    assert not hasattr(lib_c.lib, "opc_joint_1_control")  # joint files were not compiled
+    with pytest.raises(InvalidInputError, match="without the joint controllers"):
+        lib_c.joint_functions
+    law = python_law(arm, "cse", kp, kv)
+    assert np.allclose(central(None, 1e-3, *args)[0], law.central(*args), rtol=1e-12, atol=1e-9)
+    assert np.allclose(distributed(None, 1e-3, *args)[0], law.joints(*args), rtol=1e-12, atol=1e-9)
+
+
+def test_compiled_controllers_beyond_the_limit_are_refused_up_front(monkeypatch):
+    from opcount.simulation import simulate as sim
+
+    monkeypatch.setattr(sim, "MAX_COMPILED_DOF", 2)
+    arm = default_arm(3)
+    with pytest.raises(InvalidInputError, match="N = 3 is above 2.*--backend python"):
+        simulate(default_scenario(arm, duration=0.01), ["central"], Timing(ts=1e-3))
+    # PID compiles no controller, and the Python backend compiles nothing
+    simulate(default_scenario(arm, duration=0.01), ["pid"], Timing(ts=1e-3))
+    simulate(default_scenario(arm, duration=0.01), ["central"], Timing(ts=1e-3), backend="python")
+    line = one_error_line(CliRunner().invoke(cli, ["simulate", "--dof", "3", "--duration", "0.01", "--ts", "1e-3",
+                                                   "-c", "distributed"]))
+    assert "above 2" in line and "docs/build_times.md" in line

@@ -90,9 +90,10 @@ DEFAULT_DIVERGENCE_LIMIT = 10.0  # rad
 # Limits per controller run. A sample costs ~20 us of Python (2e6: ~40 s; the default pid run is
 # 0.48e6); a kept plant step ~180 bytes on the 3R arm (1e7: ~2 GB), and the state grows with N.
 MAX_SAMPLES = 2_000_000
-#: The largest N whose generated controllers a simulation compiles (docs/build_times.md: at N = 48,
-#: central.c alone takes gcc about ... s); beyond it `check_build` refuses the C backend.
-MAX_COMPILED_DOF = 64
+#: The largest N whose generated controllers a simulation compiles: the joint files grow as N^2 in
+#: all (N files of O(N) statements), and at N = 100 generating and compiling them takes minutes
+#: (docs/build_times.md); beyond it `check_build` refuses the C backend.
+MAX_COMPILED_DOF = 100
 #: The controllers that run generated C.
 COMPILED_CONTROLLERS = ("distributed", "central", "paper", "recursive")
 MAX_PLANT_STEPS = 10_000_000  # for N <= 3; 3e7 / N above (`max_plant_steps`)
@@ -665,9 +666,9 @@ def check_build(controllers: Sequence[str], dof: int, backend: str) -> None:
         return
     raise InvalidInputError(
         f"N = {dof} is above {MAX_COMPILED_DOF}, the largest arm whose generated controllers "
-        f"({', '.join(compiled)}) are compiled for a simulation: gcc's time grows about as N^3 "
-        f"(see docs/build_times.md); use --backend python (slow), or fewer joints, "
-        f"or run only pid")
+        f"({', '.join(compiled)}) are compiled for a simulation: the C grows as N^2 and its build takes "
+        f"minutes at N = {MAX_COMPILED_DOF} (docs/build_times.md); use --backend python (slow), "
+        f"fewer joints, or only -c pid")
 
 
 def _check_all(scenario: Scenario, controllers: Sequence[str], timing: Timing, plant_step: float):
