@@ -32,7 +32,7 @@ def test_readme_main_c_runs_and_gives_gravity_torques(tmp_path, run):
     cc = shutil.which("cc") or shutil.which("gcc")
     exe = tmp_path / "main"
     subprocess.run([cc, "-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-pedantic", "-I", str(out),
-                    str(tmp_path / "main.c"), str(out / "central.c"), *map(str, sorted(out.glob("joint_*.c"))),
+                    str(tmp_path / "main.c"), *map(str, sorted(out.glob("*.c"))),
                     "-lm", "-o", str(exe)], check=True, capture_output=True)
     lines = subprocess.run([str(exe)], check=True, capture_output=True, text=True).stdout.split("\n")
     got = np.array([[float(x) for x in line.split()[1:]] for line in lines if line.startswith("tau_")])

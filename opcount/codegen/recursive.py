@@ -39,6 +39,7 @@ from ..version import __version__
 from .build import RecursiveLibrary
 from .perjoint import CMAKE_FILE, MARKER, RECURSIVE_TEMPLATES, FunctionCount, GeneratedCode, cmake_lists, joint_file
 from .printer import ArmCPrinter
+from .trig import trig_lines
 
 __all__ = ["generate_recursive", "load_recursive", "cached_recursive_library"]
 
@@ -87,7 +88,7 @@ def _step_body(step: Step, dof: int, received: dict[sp.Symbol, str], local_memor
     names = {**_own_fields(i, dof), **received, **local_memory}
     computed = {q.symbol for q in step.quantities}
     leaves = {s for q in step.quantities for s in q.operands if s not in computed}
-    trig = []
+    trig: dict[str, list[tuple[str, str]]] = {"sin": [], "cos": []}
     for k in range(dof):
         for sym, fn in ((sines[k], "sin"), (cosines[k], "cos")):
             if sym in leaves:
@@ -95,10 +96,11 @@ def _step_body(step: Step, dof: int, received: dict[sp.Symbol, str], local_memor
                 source = names.get(angle)
                 if source is None:
                     raise AssertionError(f"{step.name} needs {sym} but holds no q{k + 1}")
-                trig.append(f"const double {sym.name} = {fn}({source});")
+                trig[fn].append((sym.name, source))
     printer = _StepPrinter(dof, names)
     lines = [{"code": printer.statement(q.name, q.expr), "comment": q.description} for q in step.quantities]
-    return {"trig": trig, "lines": lines, "names": names, "computed": computed}
+    return {"trig": trig_lines(trig["sin"], trig["cos"]), "ntrig": len(trig["sin"]) + len(trig["cos"]),
+            "lines": lines, "names": names, "computed": computed}
 
 
 def _value(sym: sp.Symbol, body: dict) -> str:
@@ -151,9 +153,9 @@ def generate_recursive(dof: int, add_cost: float | int = 1, mul_cost: float | in
         f_ops, b_ops = fwd.ops, bwd.ops
         control = lambda st: dag_count(q for q in st.quantities if q.name.startswith("u_"))  # noqa: E731
         fc_f = FunctionCount(joint_file(i), f"opc_k{i}_forward", f"{i}.forward", f_ops, control(fwd),
-                             len(f_body["trig"]), f_ops.cost(add_cost, mul_cost))
+                             f_body["ntrig"], f_ops.cost(add_cost, mul_cost))
         fc_b = FunctionCount(joint_file(i), f"opc_k{i}_backward", f"{i}.backward", b_ops, control(bwd),
-                             len(b_body["trig"]), b_ops.cost(add_cost, mul_cost))
+                             b_body["ntrig"], b_ops.cost(add_cost, mul_cost))
         counts += [fc_f, fc_b]
         joints.append({
             "index": i,
