@@ -4,6 +4,8 @@ the CLI. Expectations come from the analytic error of Eq. 5 and from physics, no
 import io
 import json
 import math
+import os
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -507,13 +509,15 @@ def test_cli_two_outputs_on_one_file_refused(tmp_path, monkeypatch, args):
 
 
 @pytest.fixture
-def fresh_builds(monkeypatch):
-    """The plant and the controllers built anew (their in-process caches emptied before and after)."""
+def fresh_builds(monkeypatch, tmp_path_factory):
+    """The plant and the controllers built anew: their in-process caches emptied before and after,
+    and an empty on-disk cache folder."""
     from opcount.simulation import controllers as controllers
     from opcount.simulation import plant as plant
 
     for f in (plant._c_library, controllers._compiled):
         f.cache_clear()
+    monkeypatch.setenv("OPCOUNT_CACHE", str(tmp_path_factory.mktemp("cache")))
     yield monkeypatch
     monkeypatch.undo()
     for f in (plant._c_library, controllers._compiled):
@@ -706,3 +710,17 @@ def test_compiled_controllers_beyond_the_limit_are_refused_up_front(monkeypatch)
     line = one_error_line(CliRunner().invoke(cli, ["simulate", "--dof", "3", "--duration", "0.01", "--ts", "1e-3",
                                                    "-c", "distributed"]))
     assert "above 2" in line and "docs/build_times.md" in line
+
+
+def test_controller_libraries_are_reused_from_the_cache_folder(fresh_builds):
+    from opcount.codegen import build
+    from opcount.simulation import controllers
+
+    arm, kp, kv = default_arm(2), [100.0] * 2, [20.0] * 2
+    args = [[0.1, -0.2], [0.3, 0.1], [0.0, 0.0], [0.0, 0.0], [0.0, 0.0]]
+    first = controllers.c_law(arm, "cse", kp, kv, part="central").central(*args)
+    controllers._compiled.cache_clear()  # a new process, as far as the in-memory cache knows
+    fresh_builds.setattr(build, "compile_folder", lambda *a, **k: (_ for _ in ()).throw(AssertionError("built")))
+    again = controllers.c_law(arm, "cse", kp, kv, part="central").central(*args)
+    assert again == first
+    assert len(list(Path(os.environ["OPCOUNT_CACHE"]).glob("controllers-cse-central-2-*.so"))) == 1

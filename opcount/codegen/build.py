@@ -229,6 +229,7 @@ class CompiledArm:
 
         self.ffi = cffi.FFI()
         self.ffi.cdef(declarations)
+        self.declarations = declarations
         try:
             self.lib = self.ffi.dlopen(str(library))
         except OSError as exc:

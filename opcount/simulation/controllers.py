@@ -30,11 +30,15 @@ basis of ``distributed`` and ``central`` (1476, 2276), under ``honest`` it is (`
 
 from __future__ import annotations
 
+import hashlib
 import math
+import os
+import shutil
 from collections.abc import Callable, Sequence
 from contextvars import ContextVar
 from dataclasses import dataclass, field, replace
 from functools import lru_cache
+from pathlib import Path
 from typing import Any
 
 from ..counting.forms import controller_counts, form_program
@@ -228,13 +232,48 @@ def python_law(arm: PlanarArm, form: str, kp: Sequence[float], kv: Sequence[floa
 _BUILD_PROGRESS: ContextVar[Callable | None] = ContextVar("build_progress", default=None)
 
 
+@lru_cache(maxsize=1)
+def _generator_fingerprint() -> str:
+    """A hash of everything that shapes the generated controllers: opcount's own sources and C
+    templates (and its version), so a cached library is never one an older generator wrote."""
+    from importlib import resources
+
+    from ..version import __version__
+
+    digest = hashlib.sha256(__version__.encode())
+    package = Path(__file__).resolve().parents[1]
+    for path in sorted(package.rglob("*.py")):
+        digest.update(path.read_bytes())
+    for item in sorted(resources.files("opcount.templates").iterdir(), key=lambda x: x.name):
+        if item.name.endswith(".j2"):
+            digest.update(item.read_bytes())
+    return digest.hexdigest()
+
+
 @lru_cache(maxsize=16)
 def _compiled(dof: int, form: str, part: str = "all"):
     """The generated controllers of (N, form), compiled once per process (parameters and gains
     are run-time arguments of the generated functions, so one library serves every arm); `part`
-    (``opcount.codegen.build.PARTS``) limits the build to what a controller calls."""
-    from ..codegen.build import load_generated
+    (``opcount.codegen.build.PARTS``) limits the build to what a controller calls.
+
+    The library is also kept in the plant's cache folder, keyed by the generator's sources, N,
+    form, part and compiler, so a later run loads it instead of generating and compiling again
+    (the default simulation spent most of its time there). The cache is best effort: a folder
+    that cannot be used means a fresh build, never an error."""
+    from ..codegen.build import CompiledArm, find_compiler, load_generated
     from ..codegen.perjoint import generate
+    from .plant import cache_dir
+
+    try:
+        folder = cache_dir()
+        key = hashlib.sha256(" ".join([_generator_fingerprint(), str(dof), form, part, *find_compiler()])
+                             .encode()).hexdigest()[:16]
+        library = folder / f"controllers-{form}-{part}-{dof}-{key}.so"
+        declarations = library.with_suffix(".cdef")
+        if library.is_file() and declarations.is_file():
+            return CompiledArm(library, declarations.read_text())
+    except (OpcountError, OSError):
+        folder = None
 
     bar = _BUILD_PROGRESS.get()
 
@@ -243,7 +282,25 @@ def _compiled(dof: int, form: str, part: str = "all"):
 
     code = generate(dof, form, progress=shown(f"generating the C ({form}, N = {dof})"))
     what = "joint controllers" if part == "joints" else "central controller" if part == "central" else "C"
-    return load_generated(code, part=part, progress=shown(f"compiling the {what} (N = {dof})"))
+    compiled = load_generated(code, part=part, progress=shown(f"compiling the {what} (N = {dof})"))
+    if folder is not None:
+        _keep(compiled, library, declarations)
+    return compiled
+
+
+def _keep(compiled, library: Path, declarations: Path) -> None:
+    """Copy a fresh build into the cache, atomically (declarations last: they mark it complete)."""
+    try:
+        for target, write in ((library, lambda p: shutil.copyfile(compiled.path, p)),
+                              (declarations, lambda p: p.write_text(compiled.declarations))):
+            tmp = target.with_name(f".{target.name}.{os.getpid()}.tmp")
+            try:
+                write(tmp)
+                os.replace(tmp, target)
+            finally:
+                tmp.unlink(missing_ok=True)
+    except OSError:
+        pass  # a cache we cannot write is only slower
 
 
 def c_law(arm: PlanarArm, form: str, kp: Sequence[float], kv: Sequence[float], part: str = "all") -> ControlLaw:
