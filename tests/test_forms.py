@@ -112,12 +112,14 @@ def test_compare_exports(tmp_path, monkeypatch):
     assert res.exit_code == 0
     doc = json.loads(res.stdout)
     single = json.loads(runner.invoke(cli, ["analyze", "--dof", "3", "--form", "cse", "--format", "json"]).stdout)
+    units = single.pop("units")  # compare states them once, for every form
+    assert set(units.items()) <= set(doc["units"].items())
     assert set(doc["forms"]) >= {"tree", "paper", "paper-terms", "cse", "central"}
     for form_doc in doc["forms"].values():
         assert set(single) <= set(form_doc)
     assert doc["forms"]["cse"] == single
     md = runner.invoke(cli, ["compare", "--dof", "3", "--format", "markdown"]).stdout
-    assert md.startswith("| quantity") and "eta_d_shared" in md
+    assert md.startswith("| quantity") and "η_d sh" in md and "| C_T1 (cu)" in md
     assert runner.invoke(cli, ["compare", "--dof", "3", "--format", "csv", "-o", "c.csv"]).exit_code == 0
     frame = pd.read_csv("c.csv", comment="#").set_index("quantity")
     assert frame.loc["joint_1", "paper"] == 480 and frame.loc["centralized_cost", "paper"] == 944
