@@ -77,6 +77,7 @@ __all__ = [
     "GeneratedCode",
     "check_generated_form",
     "check_output_folder",
+    "render_files",
     "bake_program",
     "fold_scaled",
     "generate",
@@ -125,6 +126,13 @@ RECURSIVE_TEMPLATES = (
 )
 
 CMAKE_FILE = "CMakeLists.txt"
+
+#: The parameter struct of the planar arm: (C declaration, comment) per field.
+PLANAR_PARAM_FIELDS = (
+    ("double m[OPC_DOF];", "tip mass of link i+1 (kg)"),
+    ("double l[OPC_DOF];", "length of link i+1 (m)"),
+    ("double g;", "gravitational acceleration (m/s^2), along -y of the base"),
+)
 JOINT_FILE = re.compile(r"joint_[1-9][0-9]*\.c")
 
 
@@ -301,26 +309,35 @@ class _Emitter:
     scaled quantities are folded and its constants checked to fit a C double.
     """
 
-    def __init__(self, program: Program, inputs: str, baked: tuple[Program, PlanarArm] | None = None) -> None:
+    def __init__(self, program: Program, inputs: str, baked: tuple[Program, PlanarArm] | None = None,
+                 parameters: Mapping[sp.Symbol, str] | None = None, args: Sequence[str] | None = None) -> None:
+        # parameters: a chain's parameter symbols and C names (default: the planar m, l, g);
+        # args: the function's pointer arguments, when not all of the input style's.
         self.program = program
         self.baked = baked
-        self.printer = ArmCPrinter(program.dof, inputs)
+        self.printer = ArmCPrinter(program.dof, inputs, parameters=parameters)
         self._memo: dict[tuple[sp.Symbol, sp.Expr], dict] = {}
         S = ArmSymbols(program.dof)
         self._trig = [(S.s[k], "sin", k) for k in range(program.dof)] + [
             (S.c[k], "cos", k) for k in range(program.dof)
         ]
         self._state = "in->" if inputs == "struct" else ""
+        # sign(qd_i) of a chain's Coulomb friction: a local set by comparisons (no arithmetic).
+        self._signs = [(sp.Symbol(f"sgn_{k + 1}", real=True), k) for k in range(program.dof)]
         # Which leaves each pointer argument delivers: one never read is cast to void.
         angles = {*S.q, *S.s, *S.c}
+        signs = {sym for sym, _ in self._signs}
+        p_syms = set(parameters) if parameters is not None else {S.g, *S.m, *S.l}
         if inputs == "struct":
             self._args = {
-                "p": {S.g, *S.m, *S.l},
+                "p": p_syms,
                 "k": {*S.kp, *S.kv},
-                "in": {*angles, *S.qd, *S.q_des, *S.qd_des, *S.qdd_des},
+                "in": {*angles, *S.qd, *S.q_des, *S.qd_des, *S.qdd_des, *signs},
             }
         else:
-            self._args = {"p": {S.g, *S.m, *S.l}, "q": angles, "qd": set(S.qd), "qdd": set(S.qdd)}
+            self._args = {"p": p_syms, "q": angles, "qd": {*S.qd, *signs}, "qdd": set(S.qdd)}
+        if args is not None:
+            self._args = {name: self._args[name] for name in args}
 
     def line(self, qty: Quantity) -> dict:
         key = (qty.symbol, qty.expr)
@@ -346,9 +363,12 @@ class _Emitter:
             for sym, fn, k in sorted(self._trig, key=lambda t: (t[2], t[1] != "sin"))
             if sym in leaves
         ]
+        signs = [{"code": f"const double {sym.name} = {v} > 0.0 ? 1.0 : ({v} < 0.0 ? -1.0 : 0.0);",
+                  "comment": f"sign of qd{k + 1} (Coulomb friction)", "link": k + 1}
+                 for sym, k in self._signs if sym in leaves for v in [f"{self._state}qd[{k}]"]]
         return {
             "trig": trig,
-            "lines": [self.line(q) for q in quantities],
+            "lines": signs + [self.line(q) for q in quantities],
             "unused": [name for name, syms in self._args.items() if not leaves & syms],
             "ops": dag_count(quantities),
             "control": dag_count(q for q in quantities if _is_control(q)),
@@ -513,6 +533,7 @@ def generate(
                 None if baked is None else id_ref.ops,
             ),
         },
+        "extra": [],
     }
     counts += [central["control"]["count"], central["inverse"]["count"]]
 
@@ -538,7 +559,16 @@ def generate(
         "notes": notes,
         "form_note": FORM_NOTES.get(form),
         "counts": counts,
+        "title": f"a planar {dof}R arm",
+        "analyze_args": f"--dof {dof}",
+        "param_fields": PLANAR_PARAM_FIELDS,
     }
+    return GeneratedCode(dof, form, baked, add_cost, mul_cost, render_files(context, joints), tuple(counts),
+                         tuple(notes))
+
+
+def render_files(context: dict, joints: Sequence[dict]) -> Mapping[str, str]:
+    """Every file of the joints layout, rendered from `context` (and one joint.c per entry of `joints`)."""
     env = _environment()
     files: dict[str, str] = {}
     for template, name in TEMPLATES:
@@ -548,8 +578,7 @@ def generate(
         name = joint_file(joint["index"])
         files[name] = joint_template.render(context, joint=joint, file=name)
     files[CMAKE_FILE] = cmake_lists(env, context, files)
-    return GeneratedCode(dof, form, baked, add_cost, mul_cost, MappingProxyType(files), tuple(counts),
-                         tuple(notes))
+    return MappingProxyType(files)
 
 
 def cmake_lists(env, context: dict, files: dict[str, str]) -> str:

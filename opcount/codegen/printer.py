@@ -9,6 +9,10 @@ the C API (as PyDy's printer maps ``q1`` to ``q[0]``)::
     kp1, kv1                            ->  k->kp[0], k->kv[0]
     s1, c1                              ->  s1, c1  (locals set once by sin/cos)
 
+A chain's program (`opcount.dynamics.spatial`) adds its parameter symbols: pass
+``parameters`` (e.g. `chain_parameter_names`) and ``m_2, XX_2, fv_2, g_y`` print
+as ``p->m[1], p->XX[1], p->fv[1], p->g[1]``; ``sgn_i`` stays a local (set from qd).
+
 Named quantities (``a2x``, ``omega_2``) print as themselves: they are the C
 locals of the generated function. Printing never changes the operation count:
 ``x**k`` prints as ``x*x*...*x`` (k - 1 multiplications, never ``pow``), numbers
@@ -29,7 +33,7 @@ from ..dynamics.newton_euler import ArmSymbols
 from ..errors import InvalidInputError
 from ..model.arm import check_dof
 
-__all__ = ["ArmCPrinter", "INPUT_STYLES", "c_double"]
+__all__ = ["ArmCPrinter", "INPUT_STYLES", "c_double", "chain_parameter_names"]
 
 #: How the state reaches the function: an ``opc_inputs *in`` (control) or arrays (inverse dynamics).
 INPUT_STYLES = ("struct", "arrays")
@@ -71,6 +75,20 @@ def _input_names(dof: int, inputs: str) -> Mapping[sp.Symbol, str]:
     return MappingProxyType(names)
 
 
+def chain_parameter_names(symbols) -> dict[sp.Symbol, str]:
+    """The struct field of each chain parameter symbol: ``stem_i`` -> ``p->stem[i-1]``, ``g_x`` -> ``p->g[0]``."""
+    out = {}
+    for sym in symbols:
+        stem, _, idx = sym.name.rpartition("_")
+        if stem == "g" and idx in ("x", "y", "z"):
+            out[sym] = f"p->g[{'xyz'.index(idx)}]"
+        elif stem and idx.isdigit() and int(idx) >= 1:
+            out[sym] = f"p->{stem}[{int(idx) - 1}]"
+        else:
+            raise InvalidInputError(f"no C field for parameter {sym}")
+    return out
+
+
 class ArmCPrinter(C99CodePrinter):
     """C99 printer for the arm program of `dof` joints.
 
@@ -81,13 +99,18 @@ class ArmCPrinter(C99CodePrinter):
     inputs : {"struct", "arrays"}
         ``"struct"`` reads q, qd and the set-points from ``in->``; ``"arrays"``
         reads ``q[k]``, ``qd[k]``, ``qdd[k]`` (the inverse-dynamics signature).
+    parameters : mapping of Symbol to str, optional
+        More symbols and their C names (a chain's parameters, `chain_parameter_names`).
     """
 
-    def __init__(self, dof: int, inputs: str = "struct", settings: Mapping | None = None) -> None:
+    def __init__(self, dof: int, inputs: str = "struct", settings: Mapping | None = None,
+                 parameters: Mapping[sp.Symbol, str] | None = None) -> None:
         super().__init__(dict(settings or {}))
         if not isinstance(inputs, str) or inputs not in INPUT_STYLES:
             raise InvalidInputError(f"inputs must be one of {INPUT_STYLES}, got {inputs!r}")
         self._names = _input_names(check_dof(dof), inputs)
+        if parameters:
+            self._names = {**self._names, **parameters}
 
     def _print_Symbol(self, expr: sp.Symbol) -> str:
         return self._names.get(expr, expr.name)
