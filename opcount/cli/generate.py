@@ -5,6 +5,7 @@ from __future__ import annotations
 import click
 
 from ..codegen.perjoint import GENERATED_FORMS, NOT_GENERATED, check_output_folder, generate, write_generated
+from .chain_options import chain_from_options, chain_options
 from .options import arm_from_options, arm_options, cost_options, dof_option, resolve_dof
 from .render import emit, note, track
 
@@ -35,13 +36,25 @@ class _FormChoice(click.Choice):
 @click.option("--force", is_flag=True,
               help="Fill an existing, non-empty folder: overwrite only files opcount wrote, refuse any other.")
 @cost_options
-def command(dof, out, form, masses, lengths, gravity, params, bake_params, force, add_cost, mul_cost):
+@chain_options
+def command(dof, out, form, masses, lengths, gravity, params, bake_params, force, add_cost, mul_cost,
+            urdf, dh_file, base, tip, snap, numeric_inertia, symbolic_geometry):
     """Write C99 controllers: joint_<i>.c per joint (Eq. 4), central.c, messages, header, Makefile.
 
     Forms: 'cse' (correct dynamics, each quantity once), 'paper' (the paper's balance,
     wrong for N >= 3) or 'recursive' (a forward and a backward step per joint, chained by
     chain.c). The header comment of every file states its operation counts.
+
+    With --urdf FILE or --dh FILE.toml: the same files for that serial chain, plus
+    opc_mass_matrix and opc_bias in central.c (form 'cse' only).
     """
+    choice = chain_from_options(urdf, dh_file, base, tip, snap, numeric_inertia, symbolic_geometry)
+    if choice is not None:
+        if dof is not None or masses or lengths or params or gravity is not None:
+            raise click.UsageError("--dof, --masses, --lengths, --gravity and --params describe the planar arm; "
+                                   "drop them with --urdf/--dh")
+        _chain(choice, out, form, bake_params, force, add_cost, mul_cost, urdf or dh_file, base, tip)
+        return
     dof = resolve_dof(dof, masses, lengths, params)
     if form == "recursive" and bake_params:
         raise click.BadParameter("form 'recursive' reads its parameters at run time; drop --bake-params",
@@ -72,4 +85,24 @@ def _recursive(arm, out, force, add_cost, mul_cost):
     path = write_generated(code, out, force=force)
     frame = code.to_pandas()[["function", "adds", "mults", "trig", "cost", "control_adds", "control_mults"]]
     title = f"opcount generate: {code.dof}R planar arm, form 'recursive', {len(code.files)} files in {path}"
+    emit(frame, code.to_dict(), "table", None, notes=code.notes, title=title)
+
+
+def _chain(choice, out, form, bake_params, force, add_cost, mul_cost, source, base, tip):
+    """--urdf / --dh: `opcount.codegen.chain.generate_chain`."""
+    from ..codegen.chain import generate_chain
+
+    if form != "cse":
+        raise click.BadParameter(f"form {form!r} is not generated for chains yet; use 'cse'", param_hint="'--form'")
+    check_output_folder(out, force)
+    model = f"--{'urdf' if source.endswith('.urdf') else 'dh'} {source}"
+    model += "".join(f" --{k} {v}" for k, v in (("base", base), ("tip", tip)) if v)
+    baked = bake_params or choice.numeric_inertia
+    command = f"opcount generate {model} --form {form}" + (" --bake-params" if baked else "")
+    code = generate_chain(choice.chain, form, numeric_inertia=baked, symbolic_geometry=choice.symbolic_geometry,
+                          snap=choice.snap, add_cost=add_cost, mul_cost=mul_cost, command=command, source=model,
+                          progress=lambda items, total: track(items, total, "generating joint controllers"))
+    path = write_generated(code, out, force=force)
+    frame = code.to_pandas()[["function", "adds", "mults", "trig", "cost", "control_adds", "control_mults"]]
+    title = f"opcount generate: {choice.chain.name} ({code.dof} joints), form '{form}', {len(code.files)} files in {path}"
     emit(frame, code.to_dict(), "table", None, notes=code.notes, title=title)

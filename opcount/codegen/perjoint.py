@@ -559,7 +559,7 @@ def generate(
         "notes": notes,
         "form_note": FORM_NOTES.get(form),
         "counts": counts,
-        "title": f"a planar {dof}R arm",
+        "title": f"the planar {dof}R arm",
         "analyze_args": f"--dof {dof}",
         "param_fields": PLANAR_PARAM_FIELDS,
     }
