@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import re
 import subprocess
-from functools import cache
 
 import numpy as np
 import pinocchio as pin
@@ -146,11 +145,6 @@ def randomized_urdf(robot, rng):
     return chain, model
 
 
-@cache
-def _code(key, chain, baked=False):
-    return generate_chain(chain, numeric_inertia=baked)
-
-
 @pytest.mark.parametrize("robot", ["ur5", "panda", "iiwa", "pendulum"])
 def test_urdf_robot_functions_equal_pinocchio(robot, tmp_path):
     rng = np.random.default_rng(sum(map(ord, robot)))
@@ -185,7 +179,13 @@ def test_baked_parameters_equal_pinocchio_and_cost_less(tmp_path):
     check_against(model, chain, exe, fields, rng, baked=True)
     for label in ("inverse_dynamics", "mass_matrix", "bias"):
         assert baked.count(label).reference == symbolic.count(label).ops
-        assert baked.count(label).ops.mults < symbolic.count(label).ops.mults
+        assert baked.count(label).ops.mults <= symbolic.count(label).ops.mults  # random inertia: no zeros
+    # The file's own inertia (diagonal, centres of mass on an axis): its zeros are exploited.
+    path, base, tip = URDFS["ur5"]
+    ur5 = chain_from_urdf(path, base, tip, friction=False)
+    file_baked, file_symbolic = generate_chain(ur5, numeric_inertia=True), generate_chain(ur5)
+    for label in ("inverse_dynamics", "mass_matrix", "bias", "central"):
+        assert file_baked.count(label).ops.mults < file_symbolic.count(label).ops.mults
 
 
 def test_sanitizers_clean(tmp_path):
