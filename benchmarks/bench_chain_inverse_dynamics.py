@@ -12,8 +12,8 @@ One native process times, for each robot and interleaved round by round:
                  bench_inverse_dynamics.py), on a model built joint by joint from the same chain
   casadi -O2     CasADi's C (CodeGenerator) of a spatial RNEA written here in SX over the same chain,
                  with the same run-time parameters as an input (m, m c, inertia about the joint origin)
-  trig sin+cos   the floor: sin and cos of every revolute angle, two libm calls each (-fno-builtin)
-  trig sincos    the floor with one glibc sincos per angle
+  trig sin+cos   the floor: the sin and cos calls of opc_inverse_dynamics alone (-fno-builtin: no fusing)
+  trig sincos    the same angles with one glibc sincos each
 
 Each is a call into its own translation unit, walking the same 1024 random states; a loop
 lasts about --seconds; --reps rounds. Printed: median [min, max] ns per call, and the ratios
@@ -360,12 +360,15 @@ def build(robots, work: Path):
                  f"    cas_{robot}(arg, res, iw, w, 0);"))
         compile_c(loop, ["-std=c99", "-O2", "-I", str(cas_dir)])
         # The floor: sin and cos of the revolute angles, in their own translation unit.
-        revolute = [k for k, j in enumerate(chain.joints) if j.kind == "R"]
-        for tag, body, flags in (
-            ("trig_sep", "\n".join(f"    s[{k}] = sin(q[{k}]); c[{k}] = cos(q[{k}]);" for k in revolute),
-             ["-fno-builtin"]),
-            ("trig_sincos", "\n".join(f"    sincos(q[{k}], &s[{k}], &c[{k}]);" for k in revolute), []),
-        ):
+        # Exactly the sines and cosines opc_inverse_dynamics calls (e.g. not joint 1's when its axis is gravity's).
+        prog = derive_chain(chain).program
+        used = {s.name for s in prog.input_leaves(prog.outputs) if s in prog.trig_inputs}
+        sep = [f"    {t}[{k}] = {fn}(q[{k}]);" for k in range(n) for t, fn in (("s", "sin"), ("c", "cos"))
+               if f"{t}{k + 1}" in used]
+        both = [f"    sincos(q[{k}], &s[{k}], &c[{k}]);" for k in range(n) if {f"s{k + 1}", f"c{k + 1}"} & used]
+        assert len(sep) == code.count("inverse_dynamics").trig
+        for tag, body, flags in (("trig_sep", "\n".join(sep), ["-fno-builtin"]),
+                                 ("trig_sincos", "\n".join(both), [])):
             name = f"{robot}_{tag}"
             trig = work / f"{name}_fn.c"
             trig.write_text(TRIG_C.format(name=f"{name}_fn", body=body))
@@ -374,8 +377,8 @@ def build(robots, work: Path):
             loop.write_text(LOOP_C.format(
                 includes="", name=name, n=n, setup="",
                 prelude=f"void {name}_fn(const double *q, double *s, double *c);",
-                call=f"    double c[{n}];\n    (void)params; (void)qd; (void)qdd;\n"
-                     f"    {name}_fn(q, tau, c);\n    tau[0] += c[0];"))
+                call=f"    double c[{n}] = {{0}};\n    (void)params; (void)qd; (void)qdd;\n"
+                     f"    tau[0] = 0.0;\n    {name}_fn(q, tau, c);\n    tau[0] += c[0];"))
             compile_c(loop, ["-std=c99", "-O2"])
         for tag in TAGS:
             if tag != "pinocchio":
@@ -499,10 +502,14 @@ def ratio(xs) -> str:
 
 def main(argv) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("robots", nargs="*", default=list(URDFS), choices=list(URDFS))
+    parser.add_argument("robots", nargs="*", help=f"any of {', '.join(URDFS)} (default: all)")
     parser.add_argument("--reps", type=int, default=11)
     parser.add_argument("--seconds", type=float, default=0.05, help="length of one timed loop")
     args = parser.parse_args(argv)
+    args.robots = args.robots or list(URDFS)
+    unknown = [r for r in args.robots if r not in URDFS]
+    if unknown:
+        parser.error(f"unknown robot {unknown[0]!r}; choose from {', '.join(URDFS)}")
     work = Path(tempfile.mkdtemp(prefix="opcount-chain-bench-"))
     exe, info = build(args.robots, work)
     print("timing ...", file=sys.stderr)
