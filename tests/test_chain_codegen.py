@@ -231,3 +231,49 @@ def test_recursive_form_is_refused_for_chains():
     chain = chain_from_urdf(*URDFS["pendulum"])
     with pytest.raises(InvalidInputError, match="recursive"):
         generate_chain(chain, form="recursive")
+
+
+# --- CLI ---------------------------------------------------------------------------------------------
+
+
+def test_cli_generates_a_chain_folder_that_builds(run, tmp_path):
+    path = URDFS["pendulum"][0]
+    result = run("generate", "--urdf", str(path), "--out", "pend")
+    assert result.exit_code == 0, result.output
+    folder = tmp_path / "pend"
+    names = {p.name for p in folder.iterdir()}
+    assert {"opcount_arm.h", "central.c", "joint_1.c", "joint_2.c", "messages.c", "Makefile", "CMakeLists.txt"} <= names
+    header = (folder / "opcount_arm.h").read_text()
+    assert "opc_mass_matrix" in header and "double XX[OPC_DOF];" in header and "double l[OPC_DOF]" not in header
+    assert f"opcount generate --urdf {path}" in (folder / "central.c").read_text()
+    done = subprocess.run(["make", "-s", "-C", str(folder), "CFLAGS=-std=c99 -O2 -Wall -Wextra -Werror -pedantic"],
+                          capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    assert (folder / "libopcount_arm.a").is_file()
+
+
+def test_cli_bake_params_leaves_no_inertia_field(run, tmp_path):
+    result = run("generate", "--urdf", str(URDFS["pendulum"][0]), "--out", "pend", "--bake-params")
+    assert result.exit_code == 0, result.output
+    header = (tmp_path / "pend" / "opcount_arm.h").read_text()
+    assert "char unused;" in header and "double m[OPC_DOF]" not in header
+
+
+@pytest.mark.parametrize("extra, message", [
+    (["--form", "recursive"], "not generated for chains"),
+    (["--form", "paper"], "not generated for chains"),
+    (["--dof", "3"], "describe the planar arm"),
+])
+def test_cli_refuses_in_one_line(run, tmp_path, extra, message):
+    result = run("generate", "--urdf", str(URDFS["pendulum"][0]), "--out", "pend", *extra)
+    assert result.exit_code == 2
+    assert message in result.output and "Traceback" not in result.output
+    assert not (tmp_path / "pend").exists()
+
+
+def test_cli_refuses_a_non_empty_folder_and_changes_nothing(run, tmp_path):
+    (tmp_path / "pend").mkdir()
+    (tmp_path / "pend" / "mine.txt").write_text("keep")
+    result = run("generate", "--urdf", str(URDFS["pendulum"][0]), "--out", "pend")
+    assert result.exit_code == 2 and "not empty" in result.output
+    assert [p.name for p in (tmp_path / "pend").iterdir()] == ["mine.txt"]

@@ -40,8 +40,8 @@ from .perjoint import (
     joint_file,
     render_files,
 )
-from .printer import chain_parameter_names
 from ..version import __version__
+from .printer import chain_parameter_names
 
 __all__ = ["CHAIN_FORMS", "generate_chain", "parameter_fields"]
 
@@ -204,9 +204,11 @@ def generate_chain(
         "title": title,
         "analyze_args": source,
         "param_fields": parameter_fields(symbols),
+        "frame_note": "q_i about (along) joint i's axis in its joint frame, as in the model file; "
+                      "gravity as the file's base frame",
     }
     return GeneratedCode(n, form, None, add_cost, mul_cost, render_files(context, joints), tuple(counts),
-                         tuple(notes))
+                         tuple(notes), baked=numeric_inertia)
 
 
 class _ref:

@@ -196,6 +196,7 @@ class GeneratedCode:
     files: Mapping[str, str]
     counts: tuple[FunctionCount, ...]
     notes: tuple[str, ...] = field(default=())
+    baked: bool | None = None  # None: whether `arm` is set (a chain's baked values have no PlanarArm)
 
     def count(self, label: str) -> FunctionCount:
         """The counts of joint ``"i"``, ``"central"`` or ``"inverse_dynamics"``."""
@@ -209,7 +210,7 @@ class GeneratedCode:
 
     def to_dict(self) -> dict:
         return {
-            "dof": self.dof, "form": self.form, "baked": self.arm is not None,
+            "dof": self.dof, "form": self.form, "baked": self.arm is not None if self.baked is None else self.baked,
             "add_cost": self.add_cost, "mul_cost": self.mul_cost,
             "files": sorted(self.files), "functions": [c.to_dict() for c in self.counts],
             "notes": list(self.notes),
@@ -561,6 +562,7 @@ def generate(
         "counts": counts,
         "title": f"the planar {dof}R arm",
         "analyze_args": f"--dof {dof}",
+        "frame_note": "angles of joint i relative to link i-1, gravity along -y of the base",
         "param_fields": PLANAR_PARAM_FIELDS,
     }
     return GeneratedCode(dof, form, baked, add_cost, mul_cost, render_files(context, joints), tuple(counts),
