@@ -16,7 +16,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 from ccheck import c_operation_counts, header_counts
-from test_spatial import URDFS, pin_from_chain, pin_from_urdf, random_body, with_random_inertia
+from test_spatial import URDFS, pin_from_chain, pin_from_urdf, with_random_inertia
 
 from opcount.codegen.chain import generate_chain
 from opcount.codegen.perjoint import write_generated
@@ -24,7 +24,7 @@ from opcount.counting.ops import dag_count
 from opcount.dynamics.chain_functions import bias_program, mass_matrix_program
 from opcount.dynamics.spatial import derive_chain
 from opcount.errors import InvalidInputError
-from opcount.model.dh import chain_from_dh
+from opcount.model.dh import chain_from_dh, load_dh_toml
 from opcount.model.urdf import chain_from_urdf
 
 STRICT = ["cc", "-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-pedantic"]
@@ -91,7 +91,7 @@ def run(exe, fields, chain, gains, state, baked):
     numbers = []
     params = [link_parameters(j) for j in chain.joints]
     if not baked:
-        for name, size in fields:
+        for name, _ in fields:
             numbers += list(chain.gravity) if name == "g" else [p[name] for p in params]
     numbers += [*gains[0], *gains[1], *np.concatenate(state)]
     done = subprocess.run([str(exe)], input=" ".join(repr(float(x)) for x in numbers), capture_output=True,
@@ -112,7 +112,8 @@ def close(ours, theirs):
 def pinocchio_reference(model, chain, gains, state):
     q, qd, q_des, qd_des, qdd_des, qdd = state
     data = model.createData()
-    friction = np.array([j.viscous for j in chain.joints]) * qd + np.array([j.coulomb for j in chain.joints]) * np.sign(qd)
+    viscous, coulomb = (np.array([getattr(j, k) for j in chain.joints]) for k in ("viscous", "coulomb"))
+    friction = viscous * qd + coulomb * np.sign(qd)
     u = qdd_des + gains[1] * (qd_des - qd) + gains[0] * (q_des - q)
     M = pin.crba(model, data, q)
     M = np.triu(M) + np.triu(M, 1).T
@@ -277,3 +278,24 @@ def test_cli_refuses_a_non_empty_folder_and_changes_nothing(run, tmp_path):
     result = run("generate", "--urdf", str(URDFS["pendulum"][0]), "--out", "pend")
     assert result.exit_code == 2 and "not empty" in result.output
     assert [p.name for p in (tmp_path / "pend").iterdir()] == ["mine.txt"]
+
+
+def test_cli_dh_file_with_a_prismatic_joint_equals_pinocchio(run, tmp_path):
+    (tmp_path / "arm.toml").write_text(
+        'name = "two"\nconvention = "modified"\ngravity = [0, 0, -9.8]\n'
+        '[[joint]]\ntype = "R"\nalpha = 0.0\na = 0.0\nd = 0.1\ntheta = 0.0\nmass = 2.0\n'
+        'com = [0.1, 0, 0]\ninertia = [0.1, 0, 0, 0.1, 0, 0.1]\nviscous = 0.5\n'
+        '[[joint]]\ntype = "P"\nalpha = 1.5707963267948966\na = 0.3\nd = 0.0\ntheta = 0.0\nmass = 1.5\n'
+        'com = [0, 0.05, 0.1]\ninertia = [0.02, 0, 0, 0.03, 0, 0.01]\n')
+    result = run("generate", "--dh", "arm.toml", "--out", "two")
+    assert result.exit_code == 0, result.output
+    chain = load_dh_toml(tmp_path / "arm.toml")
+    src = tmp_path / "two"
+    fields = FIELD.findall((src / "opcount_arm.h").read_text().split("opc_arm_params")[0])
+    assert ("fv", "OPC_DOF") in fields
+    (tmp_path / "driver.c").write_text(driver(fields, chain.dof))
+    exe = tmp_path / "driver"
+    sources = sorted(str(p) for p in src.glob("*.c")) + [str(tmp_path / "driver.c")]
+    done = subprocess.run([*STRICT, "-I", str(src), *sources, "-o", str(exe), "-lm"], capture_output=True, text=True)
+    assert done.returncode == 0 and done.stderr == "", done.stderr
+    check_against(pin_from_chain(chain), chain, exe, fields, np.random.default_rng(2))

@@ -30,6 +30,7 @@ from ..dynamics.chain_functions import bias_program, mass_matrix_outputs, mass_m
 from ..dynamics.spatial import derive_chain
 from ..errors import InvalidInputError
 from ..model.chain import Chain
+from ..version import __version__
 from .perjoint import (
     MARKER,
     FunctionCount,
@@ -40,7 +41,6 @@ from .perjoint import (
     joint_file,
     render_files,
 )
-from ..version import __version__
 from .printer import chain_parameter_names
 
 __all__ = ["CHAIN_FORMS", "generate_chain", "parameter_fields"]
