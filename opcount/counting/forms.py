@@ -18,11 +18,13 @@ from __future__ import annotations
 
 from ..dynamics.newton_euler import paper_terms
 from ..dynamics.program import Program
+from ..errors import InvalidInputError
 from ..dynamics.programs import FORMS, PAPER_FORMS, check_form, form_program
 from .ops import ControllerCount, dag_count, tree_counts
-from .recursive import recursive_counts
+from .recursive import program_recursive_counts, recursive_counts
 
-__all__ = ["FORMS", "PAPER_FORMS", "FORM_NOTES", "ControllerCount", "check_form", "form_program", "controller_counts"]
+__all__ = ["FORMS", "PAPER_FORMS", "FORM_NOTES", "ControllerCount", "check_form", "form_program", "controller_counts",
+           "program_counts", "CHAIN_FORMS"]
 
 
 FORM_NOTES = {
@@ -37,6 +39,10 @@ FORM_NOTES = {
 }
 
 
+#: The forms that apply to any chain program (the paper's two are its planar arm's own).
+CHAIN_FORMS = ("tree", "cse", "central", "recursive")
+
+
 def _trig(program: Program, roots) -> int:
     return len(program.input_leaves(roots) & program.trig_inputs)
 
@@ -46,16 +52,41 @@ def controller_counts(dof: int, form: str, control_law: bool = False) -> list[Co
     if form == "recursive":
         return recursive_counts(dof, control_law)
     program = form_program(dof, form, control_law)
-    if form == "central":
-        return [ControllerCount("central", dag_count(program.quantities), _trig(program, program.outputs))]
-    if form == "cse":
-        return [
-            ControllerCount(str(i), dag_count(program.ancestors([tau])), _trig(program, [tau]))
-            for i, tau in enumerate(program.outputs, start=1)
-        ]
-    free = paper_terms(program) if form == "paper-terms" else ()
-    counts = tree_counts(program, free)
+    if form in CHAIN_FORMS:
+        return program_counts(program, form)
+    counts = tree_counts(program, paper_terms(program) if form == "paper-terms" else ())
     return [
         ControllerCount(str(i), counts[tau], _trig(program, [tau]))
         for i, tau in enumerate(program.outputs, start=1)
     ]
+
+
+def program_counts(program: Program, form: str, sign_inputs=frozenset()) -> list[ControllerCount]:
+    """Counts of every controller of `form` (one of `CHAIN_FORMS`) evaluating `program`.
+
+    `sign_inputs` (the sgn_i of Coulomb friction) are counted in their own ``sign`` column,
+    like sin/cos in ``trig``: never in the cost.
+    """
+    check_form(form)
+    if form not in CHAIN_FORMS:
+        raise InvalidInputError(f"form {form!r} is the paper's planar arm only; for a chain use one of "
+                                f"{', '.join(CHAIN_FORMS)}")
+    signs = frozenset(sign_inputs)
+    if form == "recursive":
+        return program_recursive_counts(program, signs)
+
+    def count(label, quantities, roots):
+        leaves = program.input_leaves(roots)
+        return ControllerCount(label, dag_count(quantities) if quantities is not None else None,
+                               len(leaves & program.trig_inputs), len(leaves & signs))
+
+    if form == "central":
+        return [count("central", program.quantities, program.outputs)]
+    if form == "cse":
+        return [count(str(i), program.ancestors([tau]), [tau]) for i, tau in enumerate(program.outputs, start=1)]
+    counts = tree_counts(program)
+    out = []
+    for i, tau in enumerate(program.outputs, start=1):
+        c = count(str(i), (), [tau])
+        out.append(ControllerCount(c.label, counts[tau], c.trig, c.sign))
+    return out

@@ -81,6 +81,7 @@ class ControllerCount:
     label: str  # "1".."N", or "central"
     ops: OpCount
     trig: int  # distinct sin/cos evaluations
+    sign: int = 0  # distinct sign(qd_i) inputs (Coulomb friction), free like trig
 
 
 

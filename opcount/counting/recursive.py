@@ -37,7 +37,7 @@ from sympy.printing.pycode import pycode
 
 from ..dynamics.newton_euler import ArmSymbols, derive_program
 from ..dynamics.program import Program, Quantity
-from ..dynamics.signals import Signals
+from ..dynamics.signals import signals_of
 from ..errors import OpcountError
 from .ops import ControllerCount, OpCount, dag_count
 
@@ -45,6 +45,8 @@ __all__ = [
     "Step",
     "RecursiveScheme",
     "recursive_scheme",
+    "recursive_scheme_of",
+    "program_recursive_counts",
     "recursive_counts",
     "control_law_part",
     "run_recursive",
@@ -118,29 +120,57 @@ class RecursiveScheme:
         return tuple(qty for step in self.steps for qty in step.quantities)
 
 
-def _forward_set(program: Program, i: int) -> list[Quantity]:
-    tips = [program.by_name[n].symbol for n in (f"a{i}x", f"a{i}y") if n in program.by_name]
-    return [qty for qty in program.ancestors(tips) if qty.link == i]
+def _forward_sets(program: Program, roots=None) -> list[list[Quantity]]:
+    """Per link i, the link-i ancestors of `roots(i)` (default: the quantities of link i that
+    later links use)."""
+    n = program.dof
+    if roots is None:
+        used_later: list[list[sp.Symbol]] = [[] for _ in range(n + 1)]
+        for qty in program.quantities:
+            for sym in qty.operands:
+                src = program.by_symbol.get(sym)
+                if src is not None and 0 < src.link < qty.link:
+                    used_later[src.link].append(sym)
+        roots = used_later.__getitem__
+    return [[qty for qty in program.ancestors(roots(i)) if qty.link == i] for i in range(1, n + 1)]
+
+
+def _planar_tips(program: Program):
+    """The planar arm's forward roots: the tip acceleration a_i (so the last link's outward
+    quantities are a forward step too, as the paper's chain runs them)."""
+    return lambda i: [program.by_name[n].symbol for n in (f"a{i}x", f"a{i}y") if n in program.by_name]
 
 
 @lru_cache(maxsize=64)
 def recursive_scheme(dof: int, control_law: bool = False) -> RecursiveScheme:
-    """Split the correct Newton-Euler program of a `dof`-R arm into per-joint steps.
+    """Split the correct Newton-Euler program of a planar `dof`-R arm into per-joint steps
+    (`recursive_scheme_of` its program)."""
+    program = derive_program(dof, "correct", control_law)
+    return recursive_scheme_of(program, control_law, _planar_tips(program))
+
+
+def recursive_scheme_of(program: Program, control_law: bool = False, forward_roots=None) -> RecursiveScheme:
+    """Split any chain program into per-joint steps: K_i's forward step computes the quantities
+    of link i that later links use (and their link-i ancestors), its backward step the rest of
+    link i. Inputs are placed by name (`opcount.dynamics.signals.signals_of`).
+    `forward_roots(i)`, when given, names the symbols whose link-i ancestors form the forward step.
 
     Raises
     ------
     OpcountError
         If a step would need a scalar its neighbour does not have (the split would
-        not be a chain recursion). The correct program never does.
+        not be a chain recursion). A Newton-Euler program never does.
     """
-    program = derive_program(dof, "correct", control_law)
-    signals = Signals(dof)
+    dof = program.dof
+    signals = signals_of(program)
     forward_q, backward_q = [], []
-    for i in range(1, dof + 1):
-        fwd = _forward_set(program, i)
+    for i, fwd in enumerate(_forward_sets(program, forward_roots), start=1):
         fwd_syms = {q.symbol for q in fwd}
         forward_q.append(fwd)
         backward_q.append([q for q in program.quantities if q.link == i and q.symbol not in fwd_syms])
+    stray = [q.name for q in program.quantities if not 1 <= q.link <= dof]
+    if stray:
+        raise OpcountError(f"quantities {stray[:3]} belong to no link 1..{dof}: the program cannot be split")
 
     def held(i: int, phase_sets) -> set:
         """Wire scalars node i has without any message: its samples and what its steps compute."""
@@ -186,8 +216,21 @@ def recursive_scheme(dof: int, control_law: bool = False) -> RecursiveScheme:
 
 def recursive_counts(dof: int, control_law: bool = False):
     """`ControllerCount` of every K_i under the recursive form (what `controller_counts` returns)."""
-    scheme = recursive_scheme(dof, control_law)
-    return [ControllerCount(str(i), scheme.controller_ops(i), scheme.trig(i)) for i in range(1, dof + 1)]
+    return _scheme_counts(recursive_scheme(dof, control_law))
+
+
+def program_recursive_counts(program: Program, sign_inputs=frozenset()):
+    """`ControllerCount` of every K_i of the recursive split of any chain program."""
+    return _scheme_counts(recursive_scheme_of(program), frozenset(sign_inputs))
+
+
+def _scheme_counts(scheme: RecursiveScheme, sign_inputs=frozenset()):
+    out = []
+    for i in range(1, scheme.dof + 1):
+        used = {s for step in (scheme.forward[i - 1], scheme.backward[i - 1]) for q in step.quantities
+                for s in q.operands}
+        out.append(ControllerCount(str(i), scheme.controller_ops(i), scheme.trig(i), len(used & sign_inputs)))
+    return out
 
 
 def control_law_part(dof: int):
@@ -300,3 +343,4 @@ def run_recursive_control(arm, q, qd, q_des, qd_des, qdd_des, kp, kv) -> np.ndar
     }
     gains = {"kp": _vec("kp", kp, n), "kv": _vec("kv", kv, n)}
     return _execute(n, True, samples, arm.masses, arm.lengths, arm.gravity, gains)
+

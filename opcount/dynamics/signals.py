@@ -11,17 +11,21 @@ the angle q_j is, and the receiving node evaluates them (they appear in its
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass
 from functools import cached_property
 
 import sympy as sp
 
 from .newton_euler import ArmSymbols
+from .program import Program
 
-__all__ = ["Signals", "STATE_STEMS"]
+__all__ = ["Signals", "ProgramSignals", "STATE_STEMS", "signals_of"]
 
 # Per-joint sampled values, in the order a state message lists them.
 STATE_STEMS = ("q", "qd", "qdd", "q_des", "qd_des", "qdd_des")
+# A chain's programs add sgn_i (the sign of qd_i, sampled with it, for Coulomb friction).
+_ORDER = (*STATE_STEMS, "sgn_")
 _CONSTANT_STEMS = ("m", "l", "kp", "kv")
 
 
@@ -76,4 +80,46 @@ class Signals:
         if j is None:
             return (1, 0, 0, sym.name)
         stem = sym.name.rstrip("0123456789")
-        return (0, j, STATE_STEMS.index(stem), sym.name)
+        return (0, j, _ORDER.index(stem), sym.name)
+
+
+_STATE_NAME = re.compile(r"^(q|qd|qdd|q_des|qd_des|qdd_des|sgn_)([1-9][0-9]*)$")
+
+
+class ProgramSignals(Signals):
+    """`Signals` read off any program's inputs by name: states are q_i, qd_i, qdd_i, q_des_i,
+    qd_des_i, qdd_des_i and sgn_i (node i samples them); trig inputs s_i, c_i travel as q_i;
+    every other input (inertial parameters, gains, geometry, gravity) is a constant."""
+
+    def __init__(self, program: Program) -> None:
+        object.__setattr__(self, "dof", program.dof)
+        object.__setattr__(self, "_program", program)
+
+    def __hash__(self) -> int:
+        return id(self._program)
+
+    @cached_property
+    def home(self) -> dict[sp.Symbol, int]:
+        out: dict[sp.Symbol, int] = {}
+        for sym in self._program.inputs:
+            m = _STATE_NAME.match(sym.name)
+            if m and sym not in self._program.trig_inputs:
+                out[sym] = int(m.group(2))
+        return out
+
+    @cached_property
+    def constants(self) -> frozenset:
+        p = self._program
+        return frozenset(s for s in p.inputs if s not in p.trig_inputs and s not in self.home)
+
+    @cached_property
+    def _trig_angle(self) -> dict[sp.Symbol, sp.Symbol]:
+        out = {}
+        for sym in self._program.trig_inputs:
+            out[sym] = sp.Symbol("q" + sym.name[1:], real=True)  # s3, c3 -> q3
+        return out
+
+
+def signals_of(program: Program) -> Signals:
+    """The input bookkeeping of `program` (see `ProgramSignals`)."""
+    return ProgramSignals(program)
