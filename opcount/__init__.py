@@ -9,6 +9,8 @@ Python API (the CLI is a thin layer over it)::
     0.66
     >>> arm = opcount.PlanarArm([10, 10, 10], [5, 6, 5])
     >>> tau = opcount.inverse_dynamics(arm, [0.1, 0.2, 0.3], [0, 0, 0], [0, 0, 0])
+    >>> chain = opcount.family_chain("spatial", 6)   # or opcount.chain_from_urdf(path, tip=...)
+    >>> r = opcount.analyze(chain, form="recursive")  # numeric geometry, symbolic inertia
 
 Names load on first use: ``import opcount`` (and ``opcount --help``) stays light, and
 sympy, pandas and scipy are imported only by the stage that needs them.
@@ -27,8 +29,15 @@ _API = {
     "PlanarArm": "model.arm",
     "default_arm": "model.arm",
     "load_params": "model.arm",
+    "Chain": "model.chain",
+    "Joint": "model.chain",
+    "chain_from_urdf": "model.urdf",
+    "chain_from_dh": "model.dh",
+    "family_chain": "model.families",
     "derive_program": "dynamics.newton_euler",
     "inverse_dynamics": "dynamics.evaluate",
+    "chain_inverse_dynamics": "dynamics.spatial",
+    "derive_chain": "dynamics.spatial",
     "FORMS": "dynamics.programs",
     "OpCount": "counting.ops",
     "AnalysisResult": "analysis.analyze",

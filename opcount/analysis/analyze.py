@@ -7,12 +7,47 @@ from numbers import Real
 
 import pandas as pd
 
-from ..counting.forms import FORM_NOTES, ControllerCount, check_form, controller_counts
+from ..counting.forms import FORM_NOTES, PAPER_FORMS, ControllerCount, check_form, controller_counts, program_counts
 from ..counting.ops import weighted_cost
+from ..dynamics.spatial import derive_chain
 from ..errors import InvalidInputError, shown
 from ..model.arm import check_dof
+from ..model.chain import Chain
 
-__all__ = ["AnalysisResult", "analyze", "check_cost_weight"]
+__all__ = ["AnalysisResult", "ModelInfo", "analyze", "analyze_chain", "check_cost_weight", "model_info"]
+
+
+@dataclass(frozen=True)
+class ModelInfo:
+    """What was analyzed and what of it is symbolic (shown in every report header)."""
+
+    name: str
+    dof: int
+    kind: str = "planar"  # "planar" (the paper's point-mass arm) or "chain"
+    geometry: str = "symbolic"  # "numeric" (snapped, exploited) or "symbolic"
+    inertia: str = "point masses"  # "symbolic" (10 per link), "numeric" (baked) or "point masses"
+    max_snap: float = 0.0
+    snap: float = 0.0
+
+    @property
+    def header(self) -> str:
+        if self.kind == "planar":
+            return f"{self.dof}R planar arm"
+        snapped = f", largest snapped deviation {self.max_snap:.3g} (tol {self.snap:g})" if self.geometry == "numeric" \
+            else ""
+        return (f"{self.name} ({self.dof} joints): geometry {self.geometry}{snapped}, "
+                f"inertia {self.inertia}")
+
+    def to_dict(self) -> dict:
+        return {"name": self.name, "kind": self.kind, "dof": self.dof, "geometry": self.geometry,
+                "inertia": self.inertia, "max_snap": self.max_snap, "snap": self.snap}
+
+
+def model_info(chain: Chain, numeric_inertia: bool, symbolic_geometry: bool, snap: float,
+               max_snap: float) -> ModelInfo:
+    return ModelInfo(chain.name, chain.dof, "chain", "symbolic" if symbolic_geometry else "numeric",
+                     "numeric (baked from the model)" if numeric_inertia else "symbolic (10 per link)",
+                     max_snap, snap)
 
 
 #: Largest cost weight or time accepted: beyond it products of counts overflow floats.
@@ -64,6 +99,16 @@ class AnalysisResult:
     shared_central: ControllerCount
     control_law: bool = False
     notes: tuple[str, ...] = field(default=())
+    model: ModelInfo | None = None
+
+    @property
+    def is_chain(self) -> bool:
+        return self.model is not None and self.model.kind == "chain"
+
+    @property
+    def header(self) -> str:
+        """What was analyzed, and what of it is symbolic."""
+        return (self.model or ModelInfo("planar", self.dof)).header
 
     def cost_of(self, ctrl: ControllerCount) -> Real:
         return ctrl.ops.cost(self.add_cost, self.mul_cost)
@@ -112,6 +157,7 @@ class AnalysisResult:
                 "mults": c.ops.mults,
                 "divs": c.ops.divs,
                 "trig": c.trig,
+                **({"sign": c.sign} if self.is_chain else {}),
                 "add_cost": weighted_cost(c.ops.adds, self.add_cost),
                 "mult_cost": weighted_cost(c.ops.mults + c.ops.divs, self.mul_cost),
                 "total_cost": self.cost_of(c),
@@ -147,7 +193,8 @@ class AnalysisResult:
     def to_dict(self) -> dict:
         """The stable JSON document (see README, "JSON output")."""
         joints = [
-            {k: row[k] for k in ("joint", "adds", "mults", "divs", "trig", "add_cost", "mult_cost", "total_cost")}
+            {k: row[k] for k in ("joint", "adds", "mults", "divs", "trig", "sign", "add_cost", "mult_cost",
+                                 "total_cost") if k in row}
             for row in self.to_pandas().to_dict("records")
         ]
         for row in joints:
@@ -155,8 +202,10 @@ class AnalysisResult:
             for k, v in row.items():
                 if hasattr(v, "item"):
                     row[k] = v.item()  # numpy scalar -> exact Python number
+        model = {"model": self.model.to_dict()} if self.is_chain else {}
         return {
             "dof": self.dof,
+            **model,
             "form": self.form,
             "add_cost": self.add_cost,
             "mul_cost": self.mul_cost,
@@ -172,14 +221,18 @@ def _ratio(a: Real, b: Real) -> float:
     return float("nan") if b == 0 else float(a / b)
 
 
-def analyze(dof: int, form: str = "tree", add_cost: Real = 1, mul_cost: Real = 4,
-            control_law: bool = False) -> AnalysisResult:
-    """Count the operations of every controller of `form` for the planar `dof`-R arm.
+def analyze(dof, form: str = "tree", add_cost: Real = 1, mul_cost: Real = 4,
+            control_law: bool = False, *, numeric_inertia: bool = False, symbolic_geometry: bool = False,
+            snap: float = 1e-9) -> AnalysisResult:
+    """Count the operations of every controller of `form` for the planar `dof`-R arm, or for a
+    general serial `Chain`.
 
     Parameters
     ----------
-    dof : int
-        Degrees of freedom, 1..MAX_DOF.
+    dof : int or Chain
+        Degrees of freedom of the planar arm, 1..MAX_DOF; or a `Chain` (then `form` is one of
+        tree, cse, central, recursive, and `numeric_inertia`, `symbolic_geometry`, `snap` say
+        what is symbolic: see `opcount.dynamics.spatial.derive_chain`).
     form : str
         One of `opcount.forms.FORMS`.
     add_cost, mul_cost : float
@@ -194,6 +247,11 @@ def analyze(dof: int, form: str = "tree", add_cost: Real = 1, mul_cost: Real = 4
     >>> [(c.ops.adds, c.ops.mults) for c in r.controllers]
     [(64, 104), (50, 78), (14, 22)]
     """
+    if isinstance(dof, Chain):
+        return analyze_chain(dof, form, add_cost, mul_cost, control_law, numeric_inertia=numeric_inertia,
+                             symbolic_geometry=symbolic_geometry, snap=snap)
+    if numeric_inertia or symbolic_geometry:
+        raise InvalidInputError("numeric_inertia and symbolic_geometry apply to a Chain, not the planar arm")
     dof = check_dof(dof)
     try:
         check_form(form)
@@ -204,3 +262,21 @@ def analyze(dof: int, form: str = "tree", add_cost: Real = 1, mul_cost: Real = 4
     shared = controller_counts(dof, "central", control_law)[0]
     notes = (FORM_NOTES[form],) if form in FORM_NOTES else ()
     return AnalysisResult(dof, form, add_cost, mul_cost, controllers, shared, control_law, notes)
+
+
+def analyze_chain(chain: Chain, form: str = "central", add_cost: Real = 1, mul_cost: Real = 4,
+                  control_law: bool = False, *, numeric_inertia: bool = False, symbolic_geometry: bool = False,
+                  snap: float = 1e-9) -> AnalysisResult:
+    """`analyze` for a general serial chain (its customized spatial Newton-Euler program)."""
+    check_form(form)
+    if form in PAPER_FORMS:
+        raise InvalidInputError(f"form {form!r} is the paper's planar arm only; for a chain use tree, cse, "
+                                "central or recursive")
+    add_cost, mul_cost = check_cost_weights(add_cost, mul_cost)
+    d = derive_chain(chain, control_law=control_law, numeric_inertia=numeric_inertia,
+                     symbolic_geometry=symbolic_geometry, snap=snap)
+    controllers = tuple(program_counts(d.program, form, d.sign_inputs))
+    shared = controllers[0] if form == "central" else program_counts(d.program, "central", d.sign_inputs)[0]
+    info = model_info(chain, numeric_inertia, symbolic_geometry, snap, d.max_snap)
+    return AnalysisResult(chain.dof, form, add_cost, mul_cost, controllers, shared, control_law,
+                          tuple(chain.notes), info)

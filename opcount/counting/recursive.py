@@ -121,17 +121,19 @@ class RecursiveScheme:
 
 
 def _forward_sets(program: Program, roots=None) -> list[list[Quantity]]:
-    """Per link i, the link-i ancestors of `roots(i)` (default: the quantities of link i that
-    later links use)."""
+    """Per link i, the link-i ancestors of `roots(i)`; by default the roots are the quantities of
+    link i that later links use, and those that use an earlier link's quantities (the outward
+    recursion: at the tip nothing later uses them, yet they need K_{i-1}'s message)."""
     n = program.dof
     if roots is None:
-        used_later: list[list[sp.Symbol]] = [[] for _ in range(n + 1)]
+        outward: list[list[sp.Symbol]] = [[] for _ in range(n + 1)]
         for qty in program.quantities:
             for sym in qty.operands:
                 src = program.by_symbol.get(sym)
                 if src is not None and 0 < src.link < qty.link:
-                    used_later[src.link].append(sym)
-        roots = used_later.__getitem__
+                    outward[src.link].append(sym)
+                    outward[qty.link].append(qty.symbol)
+        roots = outward.__getitem__
     return [[qty for qty in program.ancestors(roots(i)) if qty.link == i] for i in range(1, n + 1)]
 
 

@@ -14,10 +14,13 @@ from functools import lru_cache
 import numpy as np
 from sympy.printing.pycode import PythonCodePrinter
 
+from ..errors import InvalidInputError
 from ..model.arm import check_vector
+from ..model.chain import Chain
 from .newton_euler import ArmSymbols
 from .program import Program
 from .programs import form_program
+from .spatial import chain_inverse_dynamics
 
 __all__ = ["compile_program", "inverse_dynamics", "control_torques", "mass_matrix", "bias_torques"]
 
@@ -67,7 +70,14 @@ def inverse_dynamics(arm, q, qd, qdd, form: str = "tree", gravity: float | None 
     `form` picks the program: every form computes the correct Newton-Euler torques except
     ``"paper"`` and ``"paper-terms"``, which evaluate the paper's incomplete moment balance
     (wrong for N >= 3). `gravity` overrides the arm's.
+
+    `arm` may also be a general serial `Chain`: its customized spatial program is evaluated
+    (`opcount.dynamics.spatial.chain_inverse_dynamics`; `form` and `gravity` do not apply).
     """
+    if isinstance(arm, Chain):
+        if gravity is not None or form not in ("tree", "cse", "central", "recursive"):
+            raise InvalidInputError("for a Chain, inverse_dynamics takes no gravity override and no paper form")
+        return chain_inverse_dynamics(arm, q, qd, qdd)
     n = arm.dof
     f = compile_program(form_program(n, form))
     g = arm.gravity if gravity is None else gravity
