@@ -7,8 +7,9 @@ from numbers import Real
 
 import pandas as pd
 
-from ..counting.forms import FORMS
+from ..counting.forms import CHAIN_FORMS, FORMS
 from ..errors import InvalidInputError
+from ..model.chain import Chain
 from .analyze import AnalysisResult, analyze
 
 __all__ = ["Comparison", "compare_forms", "SUMMARY_ROWS"]
@@ -48,9 +49,15 @@ class Comparison:
         frame.index.name = "quantity"
         return frame.reset_index()
 
+    @property
+    def header(self) -> str:
+        return self.results[0].header
+
     def to_dict(self) -> dict:
+        model = self.results[0].model
         return {
             "dof": self.dof,
+            **({"model": model.to_dict()} if self.results[0].is_chain else {}),
             "add_cost": self.add_cost,
             "mul_cost": self.mul_cost,
             "forms": {r.form: r.to_dict() for r in self.results},
@@ -61,11 +68,15 @@ class Comparison:
         return tuple(dict.fromkeys(n for r in self.results for n in r.notes))
 
 
-def compare_forms(dof: int, forms=FORMS, add_cost: Real = 1, mul_cost: Real = 4,
-                  control_law: bool = False) -> Comparison:
-    """`analyze` every form in `forms` for the same arm and cost weights."""
+def compare_forms(dof, forms=None, add_cost: Real = 1, mul_cost: Real = 4,
+                  control_law: bool = False, **chain_options) -> Comparison:
+    """`analyze` every form in `forms` for the same arm (an int: the planar arm; or a `Chain`,
+    with `analyze`'s chain keywords) and cost weights. Default forms: all of them for the
+    planar arm, `CHAIN_FORMS` for a chain."""
+    if forms is None:
+        forms = CHAIN_FORMS if isinstance(dof, Chain) else FORMS
     forms = (forms,) if isinstance(forms, str) else tuple(forms)
     if not forms:
         raise InvalidInputError("no forms to compare")
-    results = tuple(analyze(dof, f, add_cost, mul_cost, control_law) for f in forms)
+    results = tuple(analyze(dof, f, add_cost, mul_cost, control_law, **chain_options) for f in forms)
     return Comparison(results[0].dof, results[0].add_cost, results[0].mul_cost, results)

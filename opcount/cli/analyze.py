@@ -6,6 +6,8 @@ import click
 
 from ..analysis.analyze import analyze
 from ..counting.terms import repeated_terms
+from ..errors import InvalidInputError
+from .chain_options import chain_from_options, chain_options
 from .options import arm_from_options, arm_options, cost_options, dof_option, form_option, output_options, resolve_dof
 from .render import emit
 
@@ -22,14 +24,21 @@ __all__ = ["command"]
 @click.option("--latex", is_flag=True,
               help="With --terms: a LaTeX table of the terms (same as --format latex with LaTeX expressions).")
 @arm_options
+@chain_options
 @output_options
 def command(dof, form, add_cost, mul_cost, control_law, terms, latex, masses, lengths, gravity, params,
-            fmt, output):
+            urdf, dh_file, base, tip, snap, numeric_inertia, symbolic_geometry, fmt, output):
     """Count additions and multiplications per joint controller (the paper's Table 1).
 
     Counts are symbolic: --masses/--lengths/--params only fix N and are validated.
     """
     given = [x for x in (masses, lengths, gravity, params) if x is not None]
+    choice = chain_from_options(urdf, dh_file, base, tip, snap, numeric_inertia, symbolic_geometry)
+    if choice is not None:
+        if dof is not None or given:
+            raise click.UsageError("--dof and the planar arm's parameters do not apply with --urdf/--dh")
+        _chain(choice, form, add_cost, mul_cost, control_law, terms, latex, fmt, output)
+        return
     dof = resolve_dof(dof, masses, lengths, params)
     if given:
         dof = arm_from_options(dof, masses, lengths, gravity, params).dof
@@ -47,4 +56,14 @@ def command(dof, form, add_cost, mul_cost, control_law, terms, latex, masses, le
         return
     result = analyze(dof, form=form, add_cost=add_cost, mul_cost=mul_cost, control_law=control_law)
     title = f"opcount analyze: {dof}R planar arm, form '{form}', cost = {add_cost}*adds + {mul_cost}*mults"
+    emit(result.table(), result.to_dict(), fmt, output, result.summary(), result.notes, title)
+
+
+def _chain(choice, form, add_cost, mul_cost, control_law, terms, latex, fmt, output):
+    """`opcount analyze --urdf/--dh`: the same table for a general serial chain."""
+    if terms or latex:
+        raise InvalidInputError("--terms lists the planar arm's repeated terms; it does not apply with --urdf/--dh")
+    result = analyze(choice.chain, form=form, add_cost=add_cost, mul_cost=mul_cost, control_law=control_law,
+                     **choice.analysis_options)
+    title = f"opcount analyze: {result.header}; form '{form}', cost = {add_cost}*adds + {mul_cost}*mults"
     emit(result.table(), result.to_dict(), fmt, output, result.summary(), result.notes, title)

@@ -41,6 +41,12 @@ class ModelChoice:
         self.symbolic_geometry = symbolic_geometry
         self.snap = snap
 
+    @property
+    def analysis_options(self) -> dict:
+        """The keywords `opcount.analyze` and `derive_chain` take for a chain."""
+        return {"numeric_inertia": self.numeric_inertia, "symbolic_geometry": self.symbolic_geometry,
+                "snap": self.snap}
+
 
 def chain_from_options(urdf, dh_file, base, tip, snap, numeric_inertia, symbolic_geometry):
     """The `ModelChoice` of --urdf/--dh, or None when neither is given (the planar arm)."""

@@ -10,6 +10,7 @@ from ..counting.forms import FORMS
 from ..errors import InvalidInputError
 from ..export import check_distinct_outputs
 from ..plots.figure import check_plot_path
+from .chain_options import chain_from_options, chain_options
 from .options import DEFAULT_DOF, checked, cost_options, dof_option, output_options
 from .render import emit, note, track
 
@@ -38,9 +39,10 @@ DEFAULT_TIME_PER_UNIT = 1e-6
 @click.option("--plot", type=str, default=None, callback=checked(check_plot_path),
               help="Also draw latency and period against hop latency (11 points from 0 to twice --hop-latency, "
                    "or to the central controller's compute time if it is 0) into FILE (.png, .svg, .pdf).")
+@chain_options
 @output_options
 def command(dof, forms, add_cost, mul_cost, control_law, time_per_unit, hop_latency, per_scalar, topology,
-            plot, fmt, output):
+            plot, urdf, dh_file, base, tip, snap, numeric_inertia, symbolic_geometry, fmt, output):
     """Compare every form: per-joint costs, max joint cost, centralized costs, eta_d, speed-up.
 
     With any of --time-per-unit, --hop-latency, --per-scalar, --topology or --plot: latency
@@ -48,6 +50,19 @@ def command(dof, forms, add_cost, mul_cost, control_law, time_per_unit, hop_late
     load-balanced schedules, with the best named.
     """
     check_distinct_outputs(plot=plot, output=output)
+    timing = any(v is not None for v in (time_per_unit, hop_latency, per_scalar, topology, plot))
+    choice = chain_from_options(urdf, dh_file, base, tip, snap, numeric_inertia, symbolic_geometry)
+    if choice is not None:
+        if dof is not None:
+            raise click.UsageError("--dof does not apply with --urdf/--dh (the file fixes N)")
+        if timing:
+            raise InvalidInputError("the timing model and load balancing (--time-per-unit, --hop-latency, "
+                                    "--per-scalar, --topology, --plot) are planar-arm only so far")
+        comparison = compare_forms(choice.chain, forms or None, add_cost, mul_cost, control_law,
+                                   **choice.analysis_options)
+        title = f"opcount compare: {comparison.header}; cost = {add_cost}*adds + {mul_cost}*mults"
+        emit(comparison.to_pandas(), comparison.to_dict(), fmt, output, None, comparison.notes, title)
+        return
     dof = DEFAULT_DOF if dof is None else dof
     if any(v is not None for v in (time_per_unit, hop_latency, per_scalar, topology, plot)):
         _timing(dof, forms or FORMS, add_cost, mul_cost, control_law, time_per_unit, hop_latency, per_scalar,

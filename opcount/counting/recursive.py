@@ -193,17 +193,20 @@ def recursive_scheme_of(program: Program, control_law: bool = False, forward_roo
 
     fwd_recv, bwd_recv = [], []
     for k in range(dof):
+        own = {s for s, j in signals.home.items() if j == k + 1}
+        fwd_recv.append(tuple(needs(forward_q[k], own)))
+        bwd_recv.append(tuple(needs(backward_q[k], own | {q.symbol for q in forward_q[k]})))
+    # A node may relay what it received (a quantity passed through unchanged is not renamed).
+    for k in range(dof):
         i = k + 1
-        own = {s for s, j in signals.home.items() if j == i}
-        r_f = needs(forward_q[k], own)
-        if r_f and (i == 1 or not set(r_f) <= held(i - 1, [forward_q[k - 1]])):
-            raise OpcountError(f"forward step of K{i} needs {r_f}, not all held by K{i - 1}'s forward step")
-        own_b = own | {q.symbol for q in forward_q[k]}
-        r_b = needs(backward_q[k], own_b)
-        if r_b and (i == dof or not set(r_b) <= held(i + 1, [forward_q[k + 1], backward_q[k + 1]])):
-            raise OpcountError(f"backward step of K{i} needs {r_b}, not all held by K{i + 1}")
-        fwd_recv.append(tuple(r_f))
-        bwd_recv.append(tuple(r_b))
+        r_f, r_b = set(fwd_recv[k]), set(bwd_recv[k])
+        if r_f and (i == 1 or not r_f <= held(i - 1, [forward_q[k - 1]]) | set(fwd_recv[k - 1])):
+            raise OpcountError(f"forward step of K{i} needs {sorted(r_f, key=signals.state_order)}, "
+                               f"not all held by K{i - 1}'s forward step")
+        if r_b and (i == dof or not r_b <= held(i + 1, [forward_q[k + 1], backward_q[k + 1]])
+                    | set(fwd_recv[k + 1]) | set(bwd_recv[k + 1])):
+            raise OpcountError(f"backward step of K{i} needs {sorted(r_b, key=signals.state_order)}, "
+                               f"not all held by K{i + 1}")
 
     forward = tuple(
         Step(i, "forward", tuple(forward_q[i - 1]), fwd_recv[i - 1], fwd_recv[i] if i < dof else ())
