@@ -7,7 +7,10 @@ import pandas as pd
 import sympy as sp
 
 from ..counting.forms import FORM_NOTES, form_program
+from ..analysis.analyze import model_info
+from ..dynamics.spatial import derive_chain
 from ..errors import InvalidInputError
+from .chain_options import chain_from_options, chain_options
 from .options import DEFAULT_DOF, dof_option, output_options
 from .render import emit, note
 
@@ -20,6 +23,16 @@ MAX_INLINE_DOF = 6
 SYMBOL_KEY = ("s_i, c_i: sin q_i, cos q_i (joint angle q_i in rad); qd_i: joint rate in rad/s; "
               "qdd_i: joint acceleration in rad/s^2 (with --control-law: the commanded u_i of Eq. 4); "
               "m_i: tip mass in kg; l_i: link length in m; g: gravity in m/s^2; tau_i: torque in N m")
+
+#: Inlined chain torques are printed up to this many joints (beyond: --program).
+MAX_INLINE_CHAIN = 3
+
+#: What the symbols of a chain's program stand for.
+CHAIN_SYMBOL_KEY = ("s_i, c_i: sin q_i, cos q_i; qd_i, qdd_i: joint rate and acceleration; sgn_i: sign of qd_i; "
+                    "m_i, mx_i..mz_i, XX_i..ZZ_i: mass, first moments and inertia of link i about its joint "
+                    "frame; Ia_i, fv_i, fc_i: armature, viscous and Coulomb friction; px_i..: placement of joint "
+                    "i (--symbolic-geometry); w, dw, a, F, N, f, n: angular velocity and acceleration, linear "
+                    "acceleration, inertial force and moment, joint force and moment of each link")
 
 #: Characters of LaTeX per line when a torque is broken over lines.
 LINE_CHARS = 100
@@ -57,20 +70,40 @@ def _signed(term, first: bool) -> str:
 @click.option("--program", "show_program", is_flag=True,
               help="Print the named quantities (any N) instead of inlined torques.")
 @click.option("--control-law", is_flag=True, help="Commanded accelerations of Eq. 4 in place of qdd.")
+@chain_options
 @output_options
-def command(dof, form, latex, show_program, control_law, fmt, output):
+def command(dof, form, latex, show_program, control_law, urdf, dh_file, base, tip, snap, numeric_inertia,
+            symbolic_geometry, fmt, output):
     """Print the joint torques tau_i of the planar N-R arm.
 
     Symbols: s_i, c_i = sin q_i, cos q_i; qd_i, qdd_i = joint rate and acceleration;
     m_i, l_i = tip mass and link length; g = gravity.
     """
-    dof = DEFAULT_DOF if dof is None else dof
-    if dof > MAX_INLINE_DOF and not show_program:
-        raise InvalidInputError(
-            f"inlined torques are printed up to N = {MAX_INLINE_DOF} (they grow exponentially); use --program"
-        )
-    program = form_program(dof, form, control_law)
-    notes = [FORM_NOTES[form]] if form in FORM_NOTES else []
+    choice = chain_from_options(urdf, dh_file, base, tip, snap, numeric_inertia, symbolic_geometry)
+    key = SYMBOL_KEY
+    if choice is not None:
+        if dof is not None:
+            raise click.UsageError("--dof does not apply with --urdf/--dh (the file fixes N)")
+        if form != "tree":
+            raise InvalidInputError(f"form {form!r} is the paper's planar arm only; a chain derives 'tree'")
+        dof = choice.chain.dof
+        if dof > MAX_INLINE_CHAIN and not show_program:
+            raise InvalidInputError(f"inlined chain torques are printed up to N = {MAX_INLINE_CHAIN}; this chain "
+                                    f"has {dof} joints: use --program")
+        d = derive_chain(choice.chain, control_law=control_law, **choice.analysis_options)
+        program, key = d.program, CHAIN_SYMBOL_KEY
+        header = model_info(choice.chain, choice.numeric_inertia, choice.symbolic_geometry, choice.snap,
+                            d.max_snap).header
+        notes = list(choice.chain.notes)
+    else:
+        dof = DEFAULT_DOF if dof is None else dof
+        if dof > MAX_INLINE_DOF and not show_program:
+            raise InvalidInputError(
+                f"inlined torques are printed up to N = {MAX_INLINE_DOF} (they grow exponentially); use --program"
+            )
+        program = form_program(dof, form, control_law)
+        header = f"{dof}R"
+        notes = [FORM_NOTES[form]] if form in FORM_NOTES else []
     rows = []
     if show_program:
         for qty in program.quantities:
@@ -80,9 +113,11 @@ def command(dof, form, latex, show_program, control_law, fmt, output):
                      "link": i, "description": f"torque at joint {i}, N m"})
     if fmt != "table" or output is not None:
         frame = pd.DataFrame([{**r, "expression": (sp.latex if latex else sp.sstr)(r["expression"])} for r in rows])
-        document = {"dof": dof, "form": form, "control_law": control_law, "symbols": SYMBOL_KEY,
+        document = {"dof": dof, "form": form, "control_law": control_law, "symbols": key,
                     "rows": frame.to_dict("records"), "notes": notes}
-        emit(frame, document, fmt, output, {"symbols": SYMBOL_KEY}, notes, f"opcount derive: {dof}R, form '{form}'",
+        if choice is not None:
+            document["model"] = header
+        emit(frame, document, fmt, output, {"symbols": key}, notes, f"opcount derive: {header}, form '{form}'",
              latex_columns=("expression",) if latex else ())
         return
     for text in notes:
@@ -97,4 +132,6 @@ def command(dof, form, latex, show_program, control_law, fmt, output):
         if show_program and not name.startswith("tau_"):
             line += f"    # link {r['link']}: {r['description']}"
         click.echo(line)
-    click.echo(("% " if latex else "# ") + "key: " + SYMBOL_KEY)
+    if choice is not None:
+        click.echo(("% " if latex else "# ") + header)
+    click.echo(("% " if latex else "# ") + "key: " + key)
