@@ -15,9 +15,10 @@ from numbers import Real
 
 import pandas as pd
 
-from ..counting.forms import FORM_NOTES, FORMS
+from ..counting.forms import CHAIN_FORMS, FORM_NOTES, FORMS, PAPER_FORMS
 from ..errors import InvalidInputError, shown
 from ..model.arm import MAX_DOF, check_dof
+from ..model.families import FAMILIES, family_chain
 from .analyze import AnalysisResult, analyze, check_cost_weights
 
 __all__ = ["format_dofs", "SweepResult", "sweep", "parse_dof_range", "check_forms", "SWEEP_COLUMNS", "QUANTITIES"]
@@ -136,6 +137,7 @@ class SweepResult:
     mul_cost: Real
     control_law: bool
     results: tuple[AnalysisResult, ...]
+    family: str | None = None  # a `opcount.model.families` name, or None for the planar arm
 
     @property
     def notes(self) -> tuple[str, ...]:
@@ -174,6 +176,8 @@ class SweepResult:
             "add_cost": self.add_cost,
             "mul_cost": self.mul_cost,
             "control_law": self.control_law,
+            **({"family": self.family, "model": self.results[0].model.to_dict() | {"name": self.family}}
+               if self.family else {}),
             "rows": [_row(r) for r in self.results],
             "notes": list(self.notes),
         }
@@ -200,15 +204,17 @@ def _row(r: AnalysisResult) -> dict:
     }
 
 
-def _analyses(dofs, forms, add_cost, mul_cost, control_law) -> Iterator[AnalysisResult]:
+def _analyses(dofs, forms, add_cost, mul_cost, control_law, family=None) -> Iterator[AnalysisResult]:
     for n in dofs:
+        model = n if family is None else family_chain(family, n)
         for form in forms:
-            yield analyze(n, form=form, add_cost=add_cost, mul_cost=mul_cost, control_law=control_law)
+            yield analyze(model, form=form, add_cost=add_cost, mul_cost=mul_cost, control_law=control_law)
 
 
 def sweep(dofs: Sequence[int] | str, forms: Sequence[str] | str = ("tree",), add_cost: Real = 1,
           mul_cost: Real = 4, control_law: bool = False,
-          progress: Callable[[Iterable, int, str], Iterable] | None = None) -> SweepResult:
+          progress: Callable[[Iterable, int, str], Iterable] | None = None,
+          family: str | None = None) -> SweepResult:
     """Analyze every (N, form) and collect the results.
 
     Parameters
@@ -224,6 +230,9 @@ def sweep(dofs: Sequence[int] | str, forms: Sequence[str] | str = ("tree",), add
     progress : callable, optional
         ``progress(iterable, total, description)`` wraps the work loop (the CLI
         passes a progress bar); the default shows nothing.
+    family : str, optional
+        Sweep a generated chain family (`opcount.model.families.FAMILIES`: numeric geometry,
+        symbolic inertia) instead of the planar point-mass arm; forms tree, cse, central, recursive.
 
     Returns
     -------
@@ -242,9 +251,18 @@ def sweep(dofs: Sequence[int] | str, forms: Sequence[str] | str = ("tree",), add
         dofs = tuple(sorted({check_dof(n) for n in dofs}))
         if not dofs:
             raise InvalidInputError("no DOF given")
+    if family is not None:  # 'all': every form that applies to a chain
+        forms = (forms,) if isinstance(forms, str) else tuple(forms)
+        forms = tuple(g for f in forms for g in (CHAIN_FORMS if f == "all" else (f,)))
     forms = check_forms(forms)
+    if family is not None:
+        if family not in FAMILIES:
+            raise InvalidInputError(f"unknown family {family!r}; choose from {', '.join(FAMILIES)}")
+        if paper := [f for f in forms if f in PAPER_FORMS]:
+            raise InvalidInputError(f"form {paper[0]!r} is the paper's planar arm only; a family sweeps "
+                                    f"{', '.join(CHAIN_FORMS)}")
     add_cost, mul_cost = check_cost_weights(add_cost, mul_cost)
     wrap = progress or _identity
     total = len(dofs) * len(forms)
-    results = tuple(wrap(_analyses(dofs, forms, add_cost, mul_cost, control_law), total, "sweep"))
-    return SweepResult(dofs, forms, add_cost, mul_cost, control_law, results)
+    results = tuple(wrap(_analyses(dofs, forms, add_cost, mul_cost, control_law, family), total, "sweep"))
+    return SweepResult(dofs, forms, add_cost, mul_cost, control_law, results, family)

@@ -69,9 +69,9 @@ def fit_options(holdout_default: str | None):
     return decorate
 
 
-def run_sweep(dofs, forms, add_cost, mul_cost, control_law) -> SweepResult:
+def run_sweep(dofs, forms, add_cost, mul_cost, control_law, family=None) -> SweepResult:
     """The sweep, with a progress bar on a terminal."""
-    return sweep(dofs, forms, add_cost, mul_cost, control_law, progress=track)
+    return sweep(dofs, forms, add_cost, mul_cost, control_law, progress=track, family=family)
 
 
 def check_holdout(fit_dofs, holdout, degree: int | None = None) -> None:
@@ -135,9 +135,12 @@ def _with_fits(frame: pd.DataFrame, fits: list[FitComparison]) -> pd.DataFrame:
 @plot_option("--plot", "PNG, SVG or PDF (by suffix): operations and cost against N per form, with any fits.")
 @plot_option("--eta-plot", "PNG, SVG or PDF (by suffix): eta_d against N per form.")
 @click.option("--log", is_flag=True, help="Logarithmic y axes in --plot.")
+@click.option("--family", type=str, default=None,
+              help="Sweep a generated chain family instead of the planar point-mass arm: 'planar-inertia' "
+                   "(planar N-R, full symbolic link inertia) or 'spatial' (a DH arm with alternating twists).")
 @output_options
 def command(dofs, forms, add_cost, mul_cost, control_law, do_fit, holdout, degree, quantity, plot, eta_plot,
-            log, fmt, output):
+            log, family, fmt, output):
     """Counts, costs and eta_d for every N and form: one row per (N, form).
 
     `--form paper --dof 2..6` is the paper's Table 2. With --fit, models are fitted on
@@ -152,10 +155,18 @@ def command(dofs, forms, add_cost, mul_cost, control_law, do_fit, holdout, degre
             raise click.UsageError(f"--{name} needs --fit (or use `opcount fit`)")
     if not do_fit and holdout is not None:
         raise click.UsageError("--holdout needs --fit (or use `opcount fit`)")
-    forms = check_forms(forms)
     holdout = holdout or ()
     check_holdout(dofs, holdout, degree if do_fit else None)
-    result = run_sweep(sorted(set(dofs) | set(holdout)), forms, add_cost, mul_cost, control_law)
+    if family is not None:
+        from ..model.families import FAMILIES
+
+        if family not in FAMILIES:
+            raise click.BadParameter(f"unknown family {family!r}; choose from {', '.join(FAMILIES)}",
+                                     param_hint="'--family'")
+    else:
+        forms = check_forms(forms)
+    result = run_sweep(sorted(set(dofs) | set(holdout)), forms, add_cost, mul_cost, control_law, family)
+    forms = result.forms
     frame, document, summary, notes = result.to_pandas(), result.to_dict(), None, list(result.notes)
     fits: list = []
     if do_fit:
@@ -165,7 +176,8 @@ def command(dofs, forms, add_cost, mul_cost, control_law, do_fit, holdout, degre
         summary = {f"{c.label} {k}": v for c in fits for k, v in c.summary().items()}
         notes += fit_notes(fits)
     n = ", ".join(map(str, result.dofs)) if len(result.dofs) < 8 else f"{result.dofs[0]}..{result.dofs[-1]}"
-    title = f"opcount sweep: N = {n}, cost = {add_cost}*adds + {mul_cost}*mults"
+    model = f"family '{family}' ({result.results[0].header.split(': ', 1)[1]}), " if family else ""
+    title = f"opcount sweep: {model}N = {n}, cost = {add_cost}*adds + {mul_cost}*mults"
 
     narrow = ["N", "form", "adds", "mults", "n_arith", "centralized_cost", "max_joint_cost", "eta_d", "speedup",
               *(c for c in frame.columns if c.endswith("_ratio") or c in ("poly4", "exp"))]

@@ -148,14 +148,19 @@ def recursive_scheme(dof: int, control_law: bool = False) -> RecursiveScheme:
     """Split the correct Newton-Euler program of a planar `dof`-R arm into per-joint steps
     (`recursive_scheme_of` its program)."""
     program = derive_program(dof, "correct", control_law)
-    return recursive_scheme_of(program, control_law, _planar_tips(program))
+    return recursive_scheme_of(program, control_law, _planar_tips(program), relay=False)
 
 
-def recursive_scheme_of(program: Program, control_law: bool = False, forward_roots=None) -> RecursiveScheme:
+def recursive_scheme_of(program: Program, control_law: bool = False, forward_roots=None,
+                        relay: bool = True) -> RecursiveScheme:
     """Split any chain program into per-joint steps: K_i's forward step computes the quantities
     of link i that later links use (and their link-i ancestors), its backward step the rest of
     link i. Inputs are placed by name (`opcount.dynamics.signals.signals_of`).
     `forward_roots(i)`, when given, names the symbols whose link-i ancestors form the forward step.
+    With `relay` a node passes on what a farther node needs (a chain program passes values
+    through a link unchanged, unnamed: w_2y = -qd_1, a_6y = a_5y); without it every scalar must
+    come from a neighbour, and a backward step only uses what it receives from K_{i+1} (the planar
+    arm's program, whose split needs no more).
 
     Raises
     ------
@@ -174,39 +179,60 @@ def recursive_scheme_of(program: Program, control_law: bool = False, forward_roo
     if stray:
         raise OpcountError(f"quantities {stray[:3]} belong to no link 1..{dof}: the program cannot be split")
 
-    def held(i: int, phase_sets) -> set:
-        """Wire scalars node i has without any message: its samples and what its steps compute."""
-        own = {s for s, j in signals.home.items() if j == i}
-        for qs in phase_sets:
-            own.update(q.symbol for q in qs)
-        return own
+    origin: dict[sp.Symbol, tuple[int, str]] = {}  # wire scalar -> (node, "state" | phase)
+    for sym, j in signals.home.items():
+        origin[sym] = (j, "state")
+    for k in range(dof):
+        for q in forward_q[k]:
+            origin[q.symbol] = (k + 1, "forward")
+        for q in backward_q[k]:
+            origin[q.symbol] = (k + 1, "backward")
 
-    def needs(qs, local: set) -> list[sp.Symbol]:
-        computed = {q.symbol for q in qs}
+    def needs(qs) -> set:
         out = set()
         for qty in qs:
             for sym in qty.operands:
                 w = signals.wire(sym)
-                if w is not None and w not in computed and w not in local:
+                if w is not None:
                     out.add(w)
-        return sorted(out, key=signals.state_order)
+        return out
 
-    fwd_recv, bwd_recv = [], []
-    for k in range(dof):
-        own = {s for s, j in signals.home.items() if j == k + 1}
-        fwd_recv.append(tuple(needs(forward_q[k], own)))
-        bwd_recv.append(tuple(needs(backward_q[k], own | {q.symbol for q in forward_q[k]})))
-    # A node may relay what it received (a quantity passed through unchanged is not renamed).
+    # What each node needs from nodes before it (carried by the forward messages, relayed along
+    # the chain) and after it (the backward messages). A forward step cannot use what a later node
+    # computes, nor anything a backward step of an earlier node computes (it runs later).
+    from_before: list[set] = [set() for _ in range(dof + 2)]
+    from_after: list[set] = [set() for _ in range(dof + 2)]
     for k in range(dof):
         i = k + 1
-        r_f, r_b = set(fwd_recv[k]), set(bwd_recv[k])
-        if r_f and (i == 1 or not r_f <= held(i - 1, [forward_q[k - 1]]) | set(fwd_recv[k - 1])):
-            raise OpcountError(f"forward step of K{i} needs {sorted(r_f, key=signals.state_order)}, "
-                               f"not all held by K{i - 1}'s forward step")
-        if r_b and (i == dof or not r_b <= held(i + 1, [forward_q[k + 1], backward_q[k + 1]])
-                    | set(fwd_recv[k + 1]) | set(bwd_recv[k + 1])):
-            raise OpcountError(f"backward step of K{i} needs {sorted(r_b, key=signals.state_order)}, "
-                               f"not all held by K{i + 1}")
+        for phase, qs in (("forward", forward_q[k]), ("backward", backward_q[k])):
+            for w in needs(qs):
+                j, kind = origin.get(w, (None, None))
+                if j is None:
+                    raise OpcountError(f"{phase} step of K{i} needs {w}, which no controller has")
+                if not relay and (abs(j - i) > 1 or (phase == "backward" and j < i)):
+                    raise OpcountError(f"{phase} step of K{i} needs {w} from K{j}, not all held by its "
+                                       f"neighbour K{i - 1 if j < i else i + 1}")
+                if j < i:
+                    if kind == "backward":
+                        raise OpcountError(f"{phase} step of K{i} needs {w} from K{j}'s backward step")
+                    from_before[i].add(w)
+                elif j > i:
+                    if phase == "forward":
+                        raise OpcountError(f"forward step of K{i} needs {w} from K{j}, a later controller")
+                    from_after[i].add(w)
+    # Message i-1 -> i: what K_i or any later node needs from nodes before i.
+    fwd_msg = [()] * (dof + 2)
+    carried: set = set()
+    for i in range(dof, 1, -1):
+        carried = {w for w in carried | from_before[i] if origin[w][0] < i}
+        fwd_msg[i] = tuple(sorted(carried, key=signals.state_order))
+    bwd_msg = [()] * (dof + 2)  # message i+1 -> i
+    carried = set()
+    for i in range(1, dof):
+        carried = {w for w in carried | from_after[i] if origin[w][0] > i}
+        bwd_msg[i] = tuple(sorted(carried, key=signals.state_order))
+    fwd_recv = [fwd_msg[i] for i in range(1, dof + 1)]
+    bwd_recv = [bwd_msg[i] for i in range(1, dof + 1)]
 
     forward = tuple(
         Step(i, "forward", tuple(forward_q[i - 1]), fwd_recv[i - 1], fwd_recv[i] if i < dof else ())
