@@ -6,8 +6,8 @@ import click
 import pandas as pd
 import sympy as sp
 
-from ..counting.forms import FORM_NOTES, form_program
 from ..analysis.analyze import model_info
+from ..counting.forms import FORM_NOTES, form_program
 from ..dynamics.spatial import derive_chain
 from ..errors import InvalidInputError
 from .chain_options import chain_from_options, chain_options

@@ -18,8 +18,8 @@ from __future__ import annotations
 
 from ..dynamics.newton_euler import paper_terms
 from ..dynamics.program import Program
-from ..errors import InvalidInputError
 from ..dynamics.programs import FORMS, PAPER_FORMS, check_form, form_program
+from ..errors import InvalidInputError
 from .ops import ControllerCount, dag_count, tree_counts
 from .recursive import program_recursive_counts, recursive_counts
 

@@ -52,6 +52,7 @@ __all__ = [
     "run_recursive",
     "run_recursive_control",
     "compile_block",
+    "run_scheme",
 ]
 
 
@@ -375,3 +376,42 @@ def run_recursive_control(arm, q, qd, q_des, qd_des, qdd_des, kp, kv) -> np.ndar
     gains = {"kp": _vec("kp", kp, n), "kv": _vec("kv", kv, n)}
     return _execute(n, True, samples, arm.masses, arm.lengths, arm.gravity, gains)
 
+
+
+def run_scheme(scheme: RecursiveScheme, values: dict) -> np.ndarray:
+    """Execute any `RecursiveScheme` as isolated controllers, each with only its own memory.
+
+    `values` maps every non-trig input symbol (or its name) to a number: node i starts with the
+    constants (every input that is not a state) and its own joint's states; sin/cos of an angle
+    are evaluated by the node that holds the angle. Returns tau_i read from node i's memory.
+    """
+    program = scheme.program
+    signals = signals_of(program)
+    by_name = {(k.name if hasattr(k, "name") else str(k)): float(v) for k, v in values.items()}
+    trig = {s.name: signals.wire(s).name for s in program.trig_inputs}
+
+    def store(mem: dict, items: dict) -> None:
+        mem.update(items)
+        for t, angle in trig.items():
+            if angle in items:
+                mem[t] = math.sin(items[angle]) if t.startswith("s") else math.cos(items[angle])
+
+    memories = []
+    for i in range(1, scheme.dof + 1):
+        mem: dict = {}
+        try:
+            store(mem, {s.name: by_name[s.name] for s in signals.constants})
+            store(mem, {s.name: by_name[s.name] for s, j in signals.home.items() if j == i})
+        except KeyError as exc:
+            raise OpcountError(f"no value for input {exc.args[0]}") from None
+        memories.append(mem)
+    for step in scheme.steps:
+        k = step.controller - 1
+        if step.receives:
+            src = k - 1 if step.phase == "forward" else k + 1
+            try:
+                store(memories[k], {s.name: memories[src][s.name] for s in step.receives})
+            except KeyError as exc:
+                raise OpcountError(f"K{src + 1} cannot send {exc.args[0]} to {step.name}") from None
+        compile_block(step.quantities, step.name)(memories[k])
+    return np.array([memories[i][tau.name] for i, tau in enumerate(program.outputs)])

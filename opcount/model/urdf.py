@@ -16,6 +16,7 @@ leaf below the base). Along it:
 
 from __future__ import annotations
 
+import math
 import os
 from pathlib import Path
 
@@ -70,6 +71,8 @@ def _body(link, notes: list[str]) -> np.ndarray:
         return np.zeros(13)
     r, c = _origin(inertial.origin)
     m = float(inertial.mass)
+    if not (math.isfinite(m) and m >= 0):
+        raise InvalidInputError(f"link {link.name}: mass must be a finite non-negative number, got {inertial.mass!r}")
     i_c = np.zeros((3, 3)) if inertial.inertia is None else np.asarray(inertial.inertia, dtype=float)
     return _pack(m, c, r @ i_c @ r.T)
 
