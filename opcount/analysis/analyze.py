@@ -278,5 +278,6 @@ def analyze_chain(chain: Chain, form: str = "central", add_cost: Real = 1, mul_c
     controllers = tuple(program_counts(d.program, form, d.sign_inputs))
     shared = controllers[0] if form == "central" else program_counts(d.program, "central", d.sign_inputs)[0]
     info = model_info(chain, numeric_inertia, symbolic_geometry, snap, d.max_snap)
+    # The model line leads the notes, so every export (Markdown, CSV, LaTeX, JSON) carries it.
     return AnalysisResult(chain.dof, form, add_cost, mul_cost, controllers, shared, control_law,
-                          tuple(chain.notes), info)
+                          (f"model: {info.header}", *chain.notes), info)

@@ -204,17 +204,19 @@ def _row(r: AnalysisResult) -> dict:
     }
 
 
-def _analyses(dofs, forms, add_cost, mul_cost, control_law, family=None) -> Iterator[AnalysisResult]:
+def _analyses(dofs, forms, add_cost, mul_cost, control_law, family=None,
+              symbolic_geometry=False) -> Iterator[AnalysisResult]:
+    extra = {"symbolic_geometry": True} if symbolic_geometry else {}
     for n in dofs:
         model = n if family is None else family_chain(family, n)
         for form in forms:
-            yield analyze(model, form=form, add_cost=add_cost, mul_cost=mul_cost, control_law=control_law)
+            yield analyze(model, form=form, add_cost=add_cost, mul_cost=mul_cost, control_law=control_law, **extra)
 
 
 def sweep(dofs: Sequence[int] | str, forms: Sequence[str] | str = ("tree",), add_cost: Real = 1,
           mul_cost: Real = 4, control_law: bool = False,
           progress: Callable[[Iterable, int, str], Iterable] | None = None,
-          family: str | None = None) -> SweepResult:
+          family: str | None = None, symbolic_geometry: bool = False) -> SweepResult:
     """Analyze every (N, form) and collect the results.
 
     Parameters
@@ -233,6 +235,8 @@ def sweep(dofs: Sequence[int] | str, forms: Sequence[str] | str = ("tree",), add
     family : str, optional
         Sweep a generated chain family (`opcount.model.families.FAMILIES`: numeric geometry,
         symbolic inertia) instead of the planar point-mass arm; forms tree, cse, central, recursive.
+    symbolic_geometry : bool
+        With `family`: lengths, offsets and gravity as symbols.
 
     Returns
     -------
@@ -255,6 +259,8 @@ def sweep(dofs: Sequence[int] | str, forms: Sequence[str] | str = ("tree",), add
         forms = (forms,) if isinstance(forms, str) else tuple(forms)
         forms = tuple(g for f in forms for g in (CHAIN_FORMS if f == "all" else (f,)))
     forms = check_forms(forms)
+    if symbolic_geometry and family is None:
+        raise InvalidInputError("symbolic_geometry applies to a family sweep")
     if family is not None:
         if family not in FAMILIES:
             raise InvalidInputError(f"unknown family {family!r}; choose from {', '.join(FAMILIES)}")
@@ -264,5 +270,6 @@ def sweep(dofs: Sequence[int] | str, forms: Sequence[str] | str = ("tree",), add
     add_cost, mul_cost = check_cost_weights(add_cost, mul_cost)
     wrap = progress or _identity
     total = len(dofs) * len(forms)
-    results = tuple(wrap(_analyses(dofs, forms, add_cost, mul_cost, control_law, family), total, "sweep"))
+    results = tuple(wrap(_analyses(dofs, forms, add_cost, mul_cost, control_law, family, symbolic_geometry),
+                         total, "sweep"))
     return SweepResult(dofs, forms, add_cost, mul_cost, control_law, results, family)

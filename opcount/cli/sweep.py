@@ -69,9 +69,10 @@ def fit_options(holdout_default: str | None):
     return decorate
 
 
-def run_sweep(dofs, forms, add_cost, mul_cost, control_law, family=None) -> SweepResult:
+def run_sweep(dofs, forms, add_cost, mul_cost, control_law, family=None, symbolic_geometry=False) -> SweepResult:
     """The sweep, with a progress bar on a terminal."""
-    return sweep(dofs, forms, add_cost, mul_cost, control_law, progress=track, family=family)
+    return sweep(dofs, forms, add_cost, mul_cost, control_law, progress=track, family=family,
+                 symbolic_geometry=symbolic_geometry)
 
 
 def check_holdout(fit_dofs, holdout, degree: int | None = None) -> None:
@@ -138,9 +139,11 @@ def _with_fits(frame: pd.DataFrame, fits: list[FitComparison]) -> pd.DataFrame:
 @click.option("--family", type=str, default=None,
               help="Sweep a generated chain family instead of the planar point-mass arm: 'planar-inertia' "
                    "(planar N-R, full symbolic link inertia) or 'spatial' (a DH arm with alternating twists).")
+@click.option("--symbolic-geometry", is_flag=True,
+              help="With --family: lengths, offsets and gravity as symbols (default: numeric, exploited).")
 @output_options
 def command(dofs, forms, add_cost, mul_cost, control_law, do_fit, holdout, degree, quantity, plot, eta_plot,
-            log, family, fmt, output):
+            log, family, symbolic_geometry, fmt, output):
     """Counts, costs and eta_d for every N and form: one row per (N, form).
 
     `--form paper --dof 2..6` is the paper's Table 2. With --fit, models are fitted on
@@ -164,10 +167,15 @@ def command(dofs, forms, add_cost, mul_cost, control_law, do_fit, holdout, degre
             raise click.BadParameter(f"unknown family {family!r}; choose from {', '.join(FAMILIES)}",
                                      param_hint="'--family'")
     else:
+        if symbolic_geometry:
+            raise click.UsageError("--symbolic-geometry needs --family")
         forms = check_forms(forms)
-    result = run_sweep(sorted(set(dofs) | set(holdout)), forms, add_cost, mul_cost, control_law, family)
+    result = run_sweep(sorted(set(dofs) | set(holdout)), forms, add_cost, mul_cost, control_law, family,
+                       symbolic_geometry)
     forms = result.forms
     frame, document, summary, notes = result.to_pandas(), result.to_dict(), None, list(result.notes)
+    if family is not None:
+        notes.insert(0, f"model: family '{family}', {result.results[0].header.split(': ', 1)[1]}")
     fits: list = []
     if do_fit:
         fits = fit_all(result, dofs, holdout, degree, quantity)
