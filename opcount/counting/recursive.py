@@ -37,7 +37,7 @@ from sympy.printing.pycode import pycode
 
 from ..dynamics.newton_euler import ArmSymbols, derive_program
 from ..dynamics.program import Program, Quantity
-from ..dynamics.signals import Signals
+from ..dynamics.signals import signals_of
 from ..errors import OpcountError
 from .ops import ControllerCount, OpCount, dag_count
 
@@ -45,11 +45,14 @@ __all__ = [
     "Step",
     "RecursiveScheme",
     "recursive_scheme",
+    "recursive_scheme_of",
+    "program_recursive_counts",
     "recursive_counts",
     "control_law_part",
     "run_recursive",
     "run_recursive_control",
     "compile_block",
+    "run_scheme",
 ]
 
 
@@ -118,60 +121,119 @@ class RecursiveScheme:
         return tuple(qty for step in self.steps for qty in step.quantities)
 
 
-def _forward_set(program: Program, i: int) -> list[Quantity]:
-    tips = [program.by_name[n].symbol for n in (f"a{i}x", f"a{i}y") if n in program.by_name]
-    return [qty for qty in program.ancestors(tips) if qty.link == i]
+def _forward_sets(program: Program, roots=None) -> list[list[Quantity]]:
+    """Per link i, the link-i ancestors of `roots(i)`; by default the roots are the quantities of
+    link i that later links use, and those that use an earlier link's quantities (the outward
+    recursion: at the tip nothing later uses them, yet they need K_{i-1}'s message)."""
+    n = program.dof
+    if roots is None:
+        outward: list[list[sp.Symbol]] = [[] for _ in range(n + 1)]
+        for qty in program.quantities:
+            for sym in qty.operands:
+                src = program.by_symbol.get(sym)
+                if src is not None and 0 < src.link < qty.link:
+                    outward[src.link].append(sym)
+                    outward[qty.link].append(qty.symbol)
+        roots = outward.__getitem__
+    return [[qty for qty in program.ancestors(roots(i)) if qty.link == i] for i in range(1, n + 1)]
+
+
+def _planar_tips(program: Program):
+    """The planar arm's forward roots: the tip acceleration a_i (so the last link's outward
+    quantities are a forward step too, as the paper's chain runs them)."""
+    return lambda i: [program.by_name[n].symbol for n in (f"a{i}x", f"a{i}y") if n in program.by_name]
 
 
 @lru_cache(maxsize=64)
 def recursive_scheme(dof: int, control_law: bool = False) -> RecursiveScheme:
-    """Split the correct Newton-Euler program of a `dof`-R arm into per-joint steps.
+    """Split the correct Newton-Euler program of a planar `dof`-R arm into per-joint steps
+    (`recursive_scheme_of` its program)."""
+    program = derive_program(dof, "correct", control_law)
+    return recursive_scheme_of(program, control_law, _planar_tips(program), relay=False)
+
+
+def recursive_scheme_of(program: Program, control_law: bool = False, forward_roots=None,
+                        relay: bool = True) -> RecursiveScheme:
+    """Split any chain program into per-joint steps: K_i's forward step computes the quantities
+    of link i that later links use (and their link-i ancestors), its backward step the rest of
+    link i. Inputs are placed by name (`opcount.dynamics.signals.signals_of`).
+    `forward_roots(i)`, when given, names the symbols whose link-i ancestors form the forward step.
+    With `relay` a node passes on what a farther node needs (a chain program passes values
+    through a link unchanged, unnamed: w_2y = -qd_1, a_6y = a_5y); without it every scalar must
+    come from a neighbour, and a backward step only uses what it receives from K_{i+1} (the planar
+    arm's program, whose split needs no more).
 
     Raises
     ------
     OpcountError
         If a step would need a scalar its neighbour does not have (the split would
-        not be a chain recursion). The correct program never does.
+        not be a chain recursion). A Newton-Euler program never does.
     """
-    program = derive_program(dof, "correct", control_law)
-    signals = Signals(dof)
+    dof = program.dof
+    signals = signals_of(program)
     forward_q, backward_q = [], []
-    for i in range(1, dof + 1):
-        fwd = _forward_set(program, i)
+    for i, fwd in enumerate(_forward_sets(program, forward_roots), start=1):
         fwd_syms = {q.symbol for q in fwd}
         forward_q.append(fwd)
         backward_q.append([q for q in program.quantities if q.link == i and q.symbol not in fwd_syms])
+    stray = [q.name for q in program.quantities if not 1 <= q.link <= dof]
+    if stray:
+        raise OpcountError(f"quantities {stray[:3]} belong to no link 1..{dof}: the program cannot be split")
 
-    def held(i: int, phase_sets) -> set:
-        """Wire scalars node i has without any message: its samples and what its steps compute."""
-        own = {s for s, j in signals.home.items() if j == i}
-        for qs in phase_sets:
-            own.update(q.symbol for q in qs)
-        return own
+    origin: dict[sp.Symbol, tuple[int, str]] = {}  # wire scalar -> (node, "state" | phase)
+    for sym, j in signals.home.items():
+        origin[sym] = (j, "state")
+    for k in range(dof):
+        for q in forward_q[k]:
+            origin[q.symbol] = (k + 1, "forward")
+        for q in backward_q[k]:
+            origin[q.symbol] = (k + 1, "backward")
 
-    def needs(qs, local: set) -> list[sp.Symbol]:
-        computed = {q.symbol for q in qs}
+    def needs(qs) -> set:
         out = set()
         for qty in qs:
             for sym in qty.operands:
                 w = signals.wire(sym)
-                if w is not None and w not in computed and w not in local:
+                if w is not None:
                     out.add(w)
-        return sorted(out, key=signals.state_order)
+        return out
 
-    fwd_recv, bwd_recv = [], []
+    # What each node needs from nodes before it (carried by the forward messages, relayed along
+    # the chain) and after it (the backward messages). A forward step cannot use what a later node
+    # computes, nor anything a backward step of an earlier node computes (it runs later).
+    from_before: list[set] = [set() for _ in range(dof + 2)]
+    from_after: list[set] = [set() for _ in range(dof + 2)]
     for k in range(dof):
         i = k + 1
-        own = {s for s, j in signals.home.items() if j == i}
-        r_f = needs(forward_q[k], own)
-        if r_f and (i == 1 or not set(r_f) <= held(i - 1, [forward_q[k - 1]])):
-            raise OpcountError(f"forward step of K{i} needs {r_f}, not all held by K{i - 1}'s forward step")
-        own_b = own | {q.symbol for q in forward_q[k]}
-        r_b = needs(backward_q[k], own_b)
-        if r_b and (i == dof or not set(r_b) <= held(i + 1, [forward_q[k + 1], backward_q[k + 1]])):
-            raise OpcountError(f"backward step of K{i} needs {r_b}, not all held by K{i + 1}")
-        fwd_recv.append(tuple(r_f))
-        bwd_recv.append(tuple(r_b))
+        for phase, qs in (("forward", forward_q[k]), ("backward", backward_q[k])):
+            for w in needs(qs):
+                j, kind = origin.get(w, (None, None))
+                if j is None:
+                    raise OpcountError(f"{phase} step of K{i} needs {w}, which no controller has")
+                if not relay and (abs(j - i) > 1 or (phase == "backward" and j < i)):
+                    raise OpcountError(f"{phase} step of K{i} needs {w} from K{j}, not all held by its "
+                                       f"neighbour K{i - 1 if j < i else i + 1}")
+                if j < i:
+                    if kind == "backward":
+                        raise OpcountError(f"{phase} step of K{i} needs {w} from K{j}'s backward step")
+                    from_before[i].add(w)
+                elif j > i:
+                    if phase == "forward":
+                        raise OpcountError(f"forward step of K{i} needs {w} from K{j}, a later controller")
+                    from_after[i].add(w)
+    # Message i-1 -> i: what K_i or any later node needs from nodes before i.
+    fwd_msg = [()] * (dof + 2)
+    carried: set = set()
+    for i in range(dof, 1, -1):
+        carried = {w for w in carried | from_before[i] if origin[w][0] < i}
+        fwd_msg[i] = tuple(sorted(carried, key=signals.state_order))
+    bwd_msg = [()] * (dof + 2)  # message i+1 -> i
+    carried = set()
+    for i in range(1, dof):
+        carried = {w for w in carried | from_after[i] if origin[w][0] > i}
+        bwd_msg[i] = tuple(sorted(carried, key=signals.state_order))
+    fwd_recv = [fwd_msg[i] for i in range(1, dof + 1)]
+    bwd_recv = [bwd_msg[i] for i in range(1, dof + 1)]
 
     forward = tuple(
         Step(i, "forward", tuple(forward_q[i - 1]), fwd_recv[i - 1], fwd_recv[i] if i < dof else ())
@@ -186,8 +248,21 @@ def recursive_scheme(dof: int, control_law: bool = False) -> RecursiveScheme:
 
 def recursive_counts(dof: int, control_law: bool = False):
     """`ControllerCount` of every K_i under the recursive form (what `controller_counts` returns)."""
-    scheme = recursive_scheme(dof, control_law)
-    return [ControllerCount(str(i), scheme.controller_ops(i), scheme.trig(i)) for i in range(1, dof + 1)]
+    return _scheme_counts(recursive_scheme(dof, control_law))
+
+
+def program_recursive_counts(program: Program, sign_inputs=frozenset()):
+    """`ControllerCount` of every K_i of the recursive split of any chain program."""
+    return _scheme_counts(recursive_scheme_of(program), frozenset(sign_inputs))
+
+
+def _scheme_counts(scheme: RecursiveScheme, sign_inputs=frozenset()):
+    out = []
+    for i in range(1, scheme.dof + 1):
+        used = {s for step in (scheme.forward[i - 1], scheme.backward[i - 1]) for q in step.quantities
+                for s in q.operands}
+        out.append(ControllerCount(str(i), scheme.controller_ops(i), scheme.trig(i), len(used & sign_inputs)))
+    return out
 
 
 def control_law_part(dof: int):
@@ -300,3 +375,43 @@ def run_recursive_control(arm, q, qd, q_des, qd_des, qdd_des, kp, kv) -> np.ndar
     }
     gains = {"kp": _vec("kp", kp, n), "kv": _vec("kv", kv, n)}
     return _execute(n, True, samples, arm.masses, arm.lengths, arm.gravity, gains)
+
+
+
+def run_scheme(scheme: RecursiveScheme, values: dict) -> np.ndarray:
+    """Execute any `RecursiveScheme` as isolated controllers, each with only its own memory.
+
+    `values` maps every non-trig input symbol (or its name) to a number: node i starts with the
+    constants (every input that is not a state) and its own joint's states; sin/cos of an angle
+    are evaluated by the node that holds the angle. Returns tau_i read from node i's memory.
+    """
+    program = scheme.program
+    signals = signals_of(program)
+    by_name = {(k.name if hasattr(k, "name") else str(k)): float(v) for k, v in values.items()}
+    trig = {s.name: signals.wire(s).name for s in program.trig_inputs}
+
+    def store(mem: dict, items: dict) -> None:
+        mem.update(items)
+        for t, angle in trig.items():
+            if angle in items:
+                mem[t] = math.sin(items[angle]) if t.startswith("s") else math.cos(items[angle])
+
+    memories = []
+    for i in range(1, scheme.dof + 1):
+        mem: dict = {}
+        try:
+            store(mem, {s.name: by_name[s.name] for s in signals.constants})
+            store(mem, {s.name: by_name[s.name] for s, j in signals.home.items() if j == i})
+        except KeyError as exc:
+            raise OpcountError(f"no value for input {exc.args[0]}") from None
+        memories.append(mem)
+    for step in scheme.steps:
+        k = step.controller - 1
+        if step.receives:
+            src = k - 1 if step.phase == "forward" else k + 1
+            try:
+                store(memories[k], {s.name: memories[src][s.name] for s in step.receives})
+            except KeyError as exc:
+                raise OpcountError(f"K{src + 1} cannot send {exc.args[0]} to {step.name}") from None
+        compile_block(step.quantities, step.name)(memories[k])
+    return np.array([memories[i][tau.name] for i, tau in enumerate(program.outputs)])
