@@ -31,7 +31,8 @@ __all__ = ["command"]
 @cost_options
 @click.option("--control-law", is_flag=True, help="Count the control law of Eq. 4, not the dynamics alone.")
 @plot_option("--plot", "PNG, SVG or PDF (by suffix): the counts and the fitted curves against N.")
-@click.option("--log", is_flag=True, help="Logarithmic y axes in --plot.")
+@click.option("--log/--linear", "log", default=None,
+              help="Logarithmic (the default: counts span decades) or linear y axes in --plot.")
 @output_options
 def command(dofs, holdout, degree, quantity, forms, add_cost, mul_cost, control_law, plot, log, fmt, output):
     """Fit cost models on --dof, judge them on --holdout (Eq. 3 done honestly).
@@ -43,8 +44,8 @@ def command(dofs, holdout, degree, quantity, forms, add_cost, mul_cost, control_
     A polynomial with as many coefficients as points interpolates them exactly;
     that is flagged, because its R^2 of 1 then proves nothing.
     """
-    if log and plot is None:
-        raise click.UsageError("--log only changes --plot; give --plot FILE")
+    if log is not None and plot is None:
+        raise click.UsageError(f"--{'log' if log else 'linear'} only changes --plot; give --plot FILE")
     check_distinct_outputs(plot=plot, output=output)
     forms = check_forms(forms)
     check_holdout(dofs, holdout, degree)

@@ -92,14 +92,14 @@ def fit_all(result: SweepResult, fit_dofs, holdout, degree, quantity) -> list[Fi
     return [fit_sweep(result, form, quantity, fit_dofs, holdout, degree) for form in result.forms]
 
 
-def write_plots(result: SweepResult, fits, plot, eta_plot, log) -> None:
-    """Render and write the requested figures (paths already checked)."""
+def write_plots(result: SweepResult, fits, plot, eta_plot, log: bool | None = None) -> None:
+    """Render and write the requested figures (paths already checked); `log` None is log scale."""
     if plot is None and eta_plot is None:
         return
     from ..plots.sweep import figure_counts, figure_eta, save_figure
 
     if plot is not None:
-        note(f"wrote {save_figure(figure_counts(result, fits, log), plot)}")
+        note(f"wrote {save_figure(figure_counts(result, fits, log is not False), plot)}")
     if eta_plot is not None:
         note(f"wrote {save_figure(figure_eta(result), eta_plot)}")
 
@@ -134,7 +134,8 @@ def _with_fits(frame: pd.DataFrame, fits: list[FitComparison]) -> pd.DataFrame:
 @fit_options(holdout_default=None)
 @plot_option("--plot", "PNG, SVG or PDF (by suffix): operations and cost against N per form, with any fits.")
 @plot_option("--eta-plot", "PNG, SVG or PDF (by suffix): eta_d against N per form.")
-@click.option("--log", is_flag=True, help="Logarithmic y axes in --plot.")
+@click.option("--log/--linear", "log", default=None,
+              help="Logarithmic (the default: counts span decades) or linear y axes in --plot.")
 @output_options
 def command(dofs, forms, add_cost, mul_cost, control_law, do_fit, holdout, degree, quantity, plot, eta_plot,
             log, fmt, output):
@@ -143,8 +144,8 @@ def command(dofs, forms, add_cost, mul_cost, control_law, do_fit, holdout, degre
     `--form paper --dof 2..6` is the paper's Table 2. With --fit, models are fitted on
     --dof and judged on --holdout (which is swept too).
     """
-    if log and plot is None:
-        raise click.UsageError("--log only changes --plot; give --plot FILE")
+    if log is not None and plot is None:
+        raise click.UsageError(f"--{'log' if log else 'linear'} only changes --plot; give --plot FILE")
     check_distinct_outputs(plot=plot, eta_plot=eta_plot, output=output)
     ctx = click.get_current_context()
     for name in ("degree", "quantity"):
