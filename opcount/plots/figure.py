@@ -144,23 +144,27 @@ def legend_outside(fig, handles, labels=None, title: str | None = None, ncol: in
 
 
 def readable_log_ticks(ax, axis: str = "y") -> None:
-    """On a log axis spanning under a decade, label a handful of plain values (no overlapping
-    minor-tick labels); on wider spans, label only the decades."""
+    """Tick labels on a log axis that never crowd: under a decade, a handful of plain values;
+    up to three decades, 1, 2 and 5 times each power of ten; wider, only the decades."""
     from matplotlib.ticker import LogFormatterSciNotation, LogLocator, MaxNLocator, NullFormatter
 
     which = ax.yaxis if axis == "y" else ax.xaxis
-    lo, hi = (ax.get_ylim() if axis == "y" else ax.get_xlim())
-    if lo <= 0 or hi <= 0:
+    lo, hi = sorted(ax.get_ylim() if axis == "y" else ax.get_xlim())
+    if lo <= 0 or hi <= 0 or which.get_scale() != "log":
         return
-    if abs(np.log10(hi / lo)) >= 1:
-        which.set_major_locator(LogLocator(base=10, numticks=8))
-        which.set_major_formatter(LogFormatterSciNotation())
-        which.set_minor_formatter(NullFormatter())
-        return
-    which.set_major_locator(MaxNLocator(nbins=4, min_n_ticks=2))
-    which.set_major_formatter(_short_number)
+    decades = np.log10(hi / lo)
     which.set_minor_formatter(NullFormatter())
+    if decades < 1:
+        which.set_major_locator(MaxNLocator(nbins=4, min_n_ticks=2))
+        which.set_major_formatter(_short_number)
+    elif decades <= 3:
+        which.set_major_locator(LogLocator(base=10, subs=(1.0, 2.0, 5.0)))
+        which.set_major_formatter(_short_number)
+    else:
+        which.set_major_locator(LogLocator(base=10, numticks=10))
+        which.set_major_formatter(LogFormatterSciNotation())
 
 
 def _short_number(value, _pos=None) -> str:
-    return f"{value:.3g}"
+    """1000 as "1000", 2e-05 as "2e-05": plain where plain is short."""
+    return f"{value:.4g}" if 1e-3 <= abs(value) < 1e5 else f"{value:.3g}"
