@@ -146,7 +146,7 @@ def legend_outside(fig, handles, labels=None, title: str | None = None, ncol: in
 def readable_log_ticks(ax, axis: str = "y") -> None:
     """Tick labels on a log axis that never crowd: under a decade, a handful of plain values;
     up to three decades, 1, 2 and 5 times each power of ten; wider, only the decades."""
-    from matplotlib.ticker import LogFormatterSciNotation, LogLocator, MaxNLocator, NullFormatter
+    from matplotlib.ticker import LogFormatterSciNotation, LogLocator, MaxNLocator, NullFormatter, NullLocator
 
     which = ax.yaxis if axis == "y" else ax.xaxis
     lo, hi = sorted(ax.get_ylim() if axis == "y" else ax.get_xlim())
@@ -163,6 +163,7 @@ def readable_log_ticks(ax, axis: str = "y") -> None:
     else:
         which.set_major_locator(LogLocator(base=10, numticks=10))
         which.set_major_formatter(LogFormatterSciNotation())
+        which.set_minor_locator(NullLocator())  # 8 unlabelled ticks a decade over many decades only cost time
 
 
 def _short_number(value, _pos=None) -> str:
