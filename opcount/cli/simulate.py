@@ -101,7 +101,8 @@ def _vec(name, help_text):
 @_num("--divergence-limit", "10", "Error (rad) beyond which a run counts as diverged.")
 @click.option("--csv", "csv_path", type=str, callback=_writable, default=None,
               help="Write the time series (per controller: t, q_des, q, error, tau per joint) to FILE.")
-@_num("--csv-step", "1e-3", "Time between rows of --csv and --plot in s (0: every plant step).")
+@_num("--csv-step", "1e-3", "Time between rows of --csv in s (0: every plant step; --plot draws at most "
+                            "2000 points a line, each stretch's min and max).")
 @click.option("--plot", "plot_path", type=str, callback=_plot_path, default=None,
               help="Write a figure (.png/.svg/.pdf): tracking per joint and controller, or with "
                    "--sweep-time-per-unit, RMS error against T_d.")
@@ -157,10 +158,11 @@ def command(dof, masses, lengths, gravity, params, controllers, duration, accoun
         from ..export import write_atomic
 
         write_atomic(csv_path, result.time_series(csv_step).to_csv(index=False))
+        note(f"wrote {csv_path}")
     if plot_path is not None:
         from ..plots.simulation import save_figure, tracking_figure
 
-        note(f"wrote {save_figure(tracking_figure(result, csv_step), plot_path) or plot_path}")
+        note(f"wrote {save_figure(tracking_figure(result), plot_path) or plot_path}")
     title = f"opcount simulate: {n}R arm, {duration:g} s, accounting '{accounting}'"
     emit(result.to_pandas(), result.to_dict(), fmt, output, result.summary(), result.notes, title)
 

@@ -129,12 +129,14 @@ def sweep_figure(sweep):
     """RMS error (all joints) per controller, log-log, against the computation delay T_d (left)
     and against the time per cost unit, i.e. the processor's speed (right): the same law lies on
     one curve against T_d, and a cheaper controller sits lower against the time per unit.
-    Diverged runs are marked with an x at the top edge."""
+    Diverged runs are marked with an x at the top edge. One legend, right of both panels."""
     frame = sweep.to_pandas()
-    fig = _figure(10.0, 4.0)
+    fig = _figure(12.0, 4.4)
     ok = frame[frame["rms_error"] != "diverged"]
     top = max([float(v) for v in ok["rms_error"]] or [1.0]) * 3
     axes = fig.subplots(1, 2)
+    any_diverged = bool((frame["rms_error"] == "diverged").any())
+    notes = {}
     for ax, column, scale, label in ((axes[0], "td_ms", 1.0, "computation delay T_d (ms)"),
                                      (axes[1], "time_per_unit", 1e6, "time per cost unit (µs)")):
         for k, (name, rows) in enumerate(frame.groupby("controller", sort=False)):
@@ -144,11 +146,23 @@ def sweep_figure(sweep):
                       label=name)
             bad = rows[rows["rms_error"] == "diverged"]
             if len(bad):
-                ax.plot(bad[column].astype(float) * scale, [top] * len(bad), "x", color=colour, ms=9)
+                ax.plot(bad[column].astype(float) * scale, [top] * len(bad), "x", color=colour, ms=9,
+                        label=f"_{name} diverged")
+        notes[label.split(" (")[0]] = mark_coincident(ax)
         ax.set_xlabel(label)
         ax.set_ylabel("RMS tracking error (rad)")
-        ax.grid(True, which="both", alpha=0.3)
-        ax.legend(fontsize=8)
-    fig.suptitle(f"{sweep.scenario.arm.dof}R arm, accounting '{sweep.timing.accounting}' (x: diverged)",
-                 fontsize=10)
+        ax.grid(True, which="major", alpha=0.3)
+        readable_log_ticks(ax, "x")
+        readable_log_ticks(ax, "y")
+    handles = []
+    for k, name in enumerate(frame["controller"].drop_duplicates()):
+        text = coincidence_label(str(name), notes)
+        over = text != name
+        handles.append(Line2D([], [], color=f"C{k % 10}", marker="o", mfc="none" if over else None,
+                              ls=(0, (5, 4)) if over else "-", label=text))
+    if any_diverged:
+        handles.append(Line2D([], [], color="black", marker="x", ls="", ms=9, label="diverged"))
+    legend_outside(fig, handles, title="controller")
+    fig.suptitle(f"{sweep.scenario.arm.dof}R arm, accounting '{sweep.timing.accounting}'"
+                 + (" (x: diverged)" if any_diverged else ""), fontsize=10)
     return fig
