@@ -17,8 +17,15 @@ from matplotlib.lines import Line2D
 from ..analysis.costfit import FitComparison
 from ..analysis.sweep import QUANTITIES, SweepResult, format_dofs
 from ..errors import InvalidInputError
-from .figure import PLOT_FORMATS, check_plot_path, coincidence_label, legend_outside, mark_coincident, new_figure
-from .figure import save_figure
+from .figure import (
+    PLOT_FORMATS,
+    check_plot_path,
+    coincidence_label,
+    legend_outside,
+    mark_coincident,
+    new_figure,
+    save_figure,
+)
 
 __all__ = ["PLOT_FORMATS", "check_plot_path", "figure_counts", "figure_eta", "save_figure"]
 
