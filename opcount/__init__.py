@@ -11,13 +11,7 @@ Python API (the CLI is a thin layer over it)::
     >>> tau = arm.inverse_dynamics([0.1, 0.2, 0.3], [0, 0, 0], [0, 0, 0])
 """
 
-from .analysis.analyze import AnalysisResult, analyze
-from .analysis.sweep import SweepResult, parse_dof_range, sweep
-from .counting.forms import FORMS
-from .counting.ops import OpCount
-from .dynamics.newton_euler import derive_program
-from .errors import InvalidInputError, OpcountError
-from .model.arm import MAX_DOF, PlanarArm, default_arm, load_params
+from .version import __version__
 
 __all__ = [
     "AnalysisResult",
@@ -40,15 +34,28 @@ __all__ = [
     "fit_sweep",
 ]
 
-_COSTFIT = ("FitComparison", "ModelFit", "fit_models", "fit_sweep")
+# Where each name lives: loaded on first use (PEP 562), so `import opcount` is quick and the console
+# entry point (opcount.entry) can handle Ctrl-C before sympy, pandas and scipy are imported.
+_HOME = {
+    "AnalysisResult": "analysis.analyze", "analyze": "analysis.analyze",
+    "SweepResult": "analysis.sweep", "parse_dof_range": "analysis.sweep", "sweep": "analysis.sweep",
+    "FORMS": "counting.forms", "OpCount": "counting.ops", "derive_program": "dynamics.newton_euler",
+    "InvalidInputError": "errors", "OpcountError": "errors",
+    "MAX_DOF": "model.arm", "PlanarArm": "model.arm", "default_arm": "model.arm", "load_params": "model.arm",
+    "FitComparison": "analysis.costfit", "ModelFit": "analysis.costfit", "fit_models": "analysis.costfit",
+    "fit_sweep": "analysis.costfit",
+}
 
 
 def __getattr__(name: str):
-    # opcount.costfit needs scipy (about a second to import): load it on first use only.
-    if name in _COSTFIT:
-        from .analysis import costfit as costfit
+    if name in _HOME:
+        import importlib
 
-        return getattr(costfit, name)
+        value = getattr(importlib.import_module(f".{_HOME[name]}", __name__), name)
+        globals()[name] = value
+        return value
     raise AttributeError(f"module 'opcount' has no attribute {name!r}")
 
-from .version import __version__  # noqa: E402
+
+def __dir__():
+    return sorted(set(globals()) | set(__all__))

@@ -1,5 +1,5 @@
 """`python -m opcount` runs the command line."""
 
-from .cli import main
+from .entry import main
 
 main()

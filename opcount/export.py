@@ -112,28 +112,17 @@ def check_writable(path: str | Path) -> Path:
 
 def write_atomic(path: str | Path, data: str | bytes) -> Path:
     """Write via a temporary file in the same folder and rename: never a partial file.
-    An existing file keeps its permission bits; a new one gets 0644."""
-    given = path
-    path = check_writable(path)
-    mode = "wb" if isinstance(data, bytes) else "w"
-    tmp = None
-    try:
-        perms = path.stat().st_mode & 0o7777 if path.exists() else 0o644
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=_temp_prefix(path), suffix=".tmp")
-        with os.fdopen(fd, mode, **({} if mode == "wb" else {"encoding": "utf-8"})) as fh:
-            fh.write(data)
-        os.chmod(tmp, perms)
-        os.replace(tmp, path)
-    except OSError as exc:
-        if tmp is not None and os.path.exists(tmp):
-            os.unlink(tmp)
-        raise InvalidInputError(f"cannot write {given}: {exc.strerror or exc}") from None
-    return path
+    An existing file keeps its permission bits; a new one gets 0644.
 
+    Inside an open `opcount.atomic.OutputSet` the file joins that set (renamed when the set
+    commits, with the others); otherwise it is a set of one, committed now."""
+    from .atomic import OutputSet, current_outputs
 
-def _temp_prefix(path: Path) -> str:
-    # Short enough that a legal 255-character name still leaves room for the random part.
-    return f".{path.name[:40]}."
+    outputs = current_outputs()
+    if outputs is not None:
+        return outputs.write(path, data)
+    with OutputSet() as own:
+        return own.write(path, data)
 
 
 def check_distinct_outputs(**paths) -> None:

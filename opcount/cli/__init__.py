@@ -8,6 +8,8 @@ import sys
 
 import click
 
+from ..atomic import OutputSet
+from ..entry import interrupted
 from ..errors import OpcountError
 
 __all__ = ["cli", "main"]
@@ -15,6 +17,10 @@ __all__ = ["cli", "main"]
 
 class _ReaderGone(Exception):
     """stdout's reader has gone (EPIPE); not an OSError, so that click does not exit 1 on it."""
+
+
+class _Interrupted(Exception):
+    """Ctrl-C or SIGTERM during a command (carried past click's own KeyboardInterrupt handling)."""
 
 
 class _StdoutFailed(OpcountError):
@@ -30,7 +36,11 @@ class _OneLineErrors(click.Group):
         try:
             rv = super().main(args, prog_name, complete_var, standalone_mode=False, **extra)
             _flush_stdout()
-        except click.exceptions.Abort:
+        except _Interrupted:
+            interrupted()
+        except click.exceptions.Abort as exc:
+            if isinstance(exc.__context__, KeyboardInterrupt):  # Ctrl-C while click parsed the arguments
+                interrupted()
             click.echo("opcount: aborted", err=True)
             sys.exit(1)
         except click.ClickException as exc:
@@ -48,7 +58,10 @@ class _OneLineErrors(click.Group):
 
     def invoke(self, ctx):
         try:
-            return super().invoke(ctx)
+            with OutputSet():  # every file a command writes: all of them or none (opcount.atomic)
+                return super().invoke(ctx)
+        except KeyboardInterrupt:  # also SIGTERM (opcount.entry); click would print a blank line first
+            raise _Interrupted() from None
         except BrokenPipeError:
             raise _ReaderGone() from None
         except OSError as exc:
@@ -104,4 +117,7 @@ _register()
 
 
 def main() -> None:
-    cli()
+    """The console entry point (`opcount.entry.main` also guards the imports)."""
+    from ..entry import main as guarded
+
+    guarded()
