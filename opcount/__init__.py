@@ -11,7 +11,7 @@ Python API (the CLI is a thin layer over it)::
     >>> tau = arm.inverse_dynamics([0.1, 0.2, 0.3], [0, 0, 0], [0, 0, 0])
 """
 
-from .version import __version__
+from .version import __version__  # noqa: F401
 
 __all__ = [
     "AnalysisResult",

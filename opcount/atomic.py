@@ -262,8 +262,12 @@ def replace_folder(target: str | Path, fill: Callable[[Path, Path | None], None]
     concurrent run waits and then sees this run's result. An exception (also KeyboardInterrupt) in
     `fill` or in the swap leaves `target` as it was and removes the staging folder.
     """
-    target = Path(target)
-    parent = target.parent if str(target.parent) else Path(".")
+    target = Path(os.path.realpath(target))
+    parent = target.parent
+    try:
+        inside = os.path.realpath(os.getcwd()) == str(target)
+    except OSError:
+        inside = False
     with folder_lock([parent]):
         repair_swap(target)
         remove_leftovers(parent)
@@ -277,6 +281,9 @@ def replace_folder(target: str | Path, fill: Callable[[Path, Path | None], None]
         finally:
             if os.path.isdir(staging):
                 shutil.rmtree(staging, ignore_errors=True)  # after the swap: the old tree
+            if inside:  # the working folder was the old tree: follow the name
+                with contextlib.suppress(OSError):
+                    os.chdir(target)
     return target
 
 

@@ -9,7 +9,6 @@ moment, also during the imports of the first second, ends with the one line
 
 from __future__ import annotations
 
-import os
 import signal
 import sys
 

@@ -36,11 +36,13 @@ qd_des, qdd_des)``): that form has its own chain of steps, not the functions abo
 
 from __future__ import annotations
 
+import contextlib
 import math
 import operator
 import os
 import shlex
 import shutil
+import signal
 import subprocess
 import tempfile
 import weakref
@@ -64,6 +66,7 @@ __all__ = [
     "compile_folder",
     "load_folder",
     "load_generated",
+    "run_child",
 ]
 
 #: The flags the generated code must compile clean under.
@@ -92,9 +95,30 @@ def find_compiler(cc: str | Sequence[str] | None = None) -> list[str]:
     return argv
 
 
+def run_child(argv: list[str], stdin: str | None = None) -> subprocess.CompletedProcess:
+    """Run a compiler (never a shell) and capture its output; it ends with us.
+
+    The child gets its own process group, and any exception here (KeyboardInterrupt from Ctrl-C or
+    SIGTERM included) kills that whole group (the driver and its ``cc1``, ``as``, ``ld``) and waits
+    for it, so no compiler outlives an interrupted opcount. Raises OSError if it cannot be started.
+    """
+    proc = subprocess.Popen(argv, stdin=subprocess.PIPE if stdin is not None else subprocess.DEVNULL,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, process_group=0)
+    try:
+        out, err = proc.communicate(stdin)
+    except BaseException:
+        try:
+            os.killpg(proc.pid, signal.SIGKILL)
+        except OSError:  # already gone
+            pass
+        proc.wait()
+        raise
+    return subprocess.CompletedProcess(argv, proc.returncode, out, err)
+
+
 def _run(argv: list[str], what: str, stdin: str | None = None) -> str:
     try:
-        done = subprocess.run(argv, input=stdin, capture_output=True, text=True, check=False)
+        done = run_child(argv, stdin)
     except FileNotFoundError:
         raise CompilerNotFound(f"C compiler {argv[0]!r} not found") from None
     if done.returncode != 0:
@@ -261,16 +285,28 @@ def load_folder(folder: str | Path, cc=None, extra: Sequence[str] = ()):
 
         return RecursiveLibrary(folder, tempfile.TemporaryDirectory(prefix="opcount-recursive-"))
     work = tempfile.TemporaryDirectory(prefix="opcount-build-")
-    library = compile_folder(folder, Path(work.name) / "libopcount_arm.so", cc=cc, extra=extra)
-    return CompiledArm(library, declarations, work)  # compile_folder refused a folder without the header
+    with _removed_on_error(work):
+        library = compile_folder(folder, Path(work.name) / "libopcount_arm.so", cc=cc, extra=extra)
+        return CompiledArm(library, declarations, work)  # compile_folder refused a folder without the header
 
 
 def load_generated(code, cc=None, extra: Sequence[str] = ()) -> CompiledArm:
     """Write a `codegen.GeneratedCode` to a temporary folder, compile it and load it."""
     work = tempfile.TemporaryDirectory(prefix="opcount-build-")
-    src = Path(work.name) / "src"
-    src.mkdir()
-    for name, text in code.files.items():
-        (src / name).write_text(text, encoding="utf-8")
-    library = compile_folder(src, Path(work.name) / "libopcount_arm.so", cc=cc, extra=extra)
-    return CompiledArm(library, _declarations(src, cc), work)
+    with _removed_on_error(work):
+        src = Path(work.name) / "src"
+        src.mkdir()
+        for name, text in code.files.items():
+            (src / name).write_text(text, encoding="utf-8")
+        library = compile_folder(src, Path(work.name) / "libopcount_arm.so", cc=cc, extra=extra)
+        return CompiledArm(library, _declarations(src, cc), work)
+
+
+@contextlib.contextmanager
+def _removed_on_error(work: tempfile.TemporaryDirectory):
+    """A build folder is removed at once when the build fails or is interrupted (not at exit)."""
+    try:
+        yield
+    except BaseException:
+        work.cleanup()
+        raise

@@ -47,7 +47,6 @@ import re
 import shutil
 import stat
 import sys
-import tempfile
 from collections import Counter
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
@@ -60,6 +59,7 @@ import pandas as pd
 import sympy as sp
 
 from ..analysis.analyze import check_cost_weights
+from ..atomic import replace_folder
 from ..counting.forms import FORM_NOTES, controller_counts, form_program
 from ..counting.ops import OpCount, count_ops, dag_count
 from ..dynamics.newton_euler import ArmSymbols
@@ -629,64 +629,67 @@ def check_output_folder(out: str | Path, force: bool = False) -> Path:
 
 
 def write_generated(code: GeneratedCode, out: str | Path, force: bool = False) -> Path:
-    """Write `code` into folder `out`, atomically; touch nothing outside `out`.
+    """Write `code` into folder `out` as a whole: afterwards `out` is entirely the new generation,
+    or (after an error or an interrupt) entirely what it was; touch nothing outside `out`.
 
-    A missing `out` is created by renaming a fully written temporary folder (made next
-    to it) into place. An existing folder (`check_output_folder`: empty, or any with `force`)
-    is filled file by file: every target is checked first (it must be absent or a regular file
-    carrying opcount's marker: the user's own ``Makefile``, a folder, a symlink or a device there
-    is refused and nothing is touched), every file is written to a
-    temporary beside it, then each replaces its target (keeping its permission bits). Last,
-    the stale files of an earlier generation are removed: those named like a file some
-    generation writes (`_generated_name`), carrying opcount's marker, not written this time
-    (a ``joint_<k>.c`` with k > N, another layout's ``chain.c``/``central.c``). Nothing else
-    is ever removed, so the folder builds and the user's files stay.
+    The new tree is built in a temporary folder beside `out` and swapped in whole by
+    `opcount.atomic.replace_folder` (one ``renameat2(RENAME_EXCHANGE)`` on Linux; elsewhere two
+    renames with a marker the next run repairs from), with the parent folder locked, so two
+    concurrent runs into one folder take turns: the second then sees the first one's folder (and,
+    without `force`, is refused because it is no longer empty). With `force` an existing folder
+    (`check_output_folder`) is replaced like this: every target is checked first (it must be absent
+    or a regular file carrying opcount's marker: the user's own ``Makefile``, a folder, a symlink or
+    a device there is refused and nothing is touched); the user's other files and folders are
+    carried into the new tree (hard links, or copies where a link is refused), with each generated
+    file keeping its permission bits; the stale files of an earlier generation are left behind:
+    those named like a file some generation writes (`_generated_name`), carrying opcount's marker,
+    not written this time (a ``joint_<k>.c`` with k > N, another layout's ``chain.c``/``central.c``).
+    A symlink `out` is followed: the folder it points to is replaced, the link stays.
     """
     if not isinstance(code, GeneratedCode):
         raise InvalidInputError(f"code must be a GeneratedCode (from generate), got {type(code).__name__}")
     path = check_output_folder(out, force)
+    real = Path(os.path.realpath(path))  # "." and a symlink too: the folder itself is swapped
+
+    def fill(staging: Path, current: Path | None) -> None:
+        modes: dict[str, int | None] = dict.fromkeys(code.files)
+        if current is not None:
+            check_output_folder(current, force)  # again, under the lock: a concurrent run may have filled it
+            modes = {name: _target_mode(current / name, out) for name in code.files}
+            _carry_over(current, staging, code)
+        for name, text in code.files.items():
+            _write_new(staging / name, text, 0o644 if modes[name] is None else modes[name])
+
     try:
-        if os.path.isdir(path):
-            _fill_folder(code, path, out)
-        else:
-            _create_folder(code, path)
+        replace_folder(real, fill)
     except OSError as exc:
         raise InvalidInputError(f"cannot write into {out}: {exc.strerror or exc}") from None
     return path
 
 
-def _create_folder(code: GeneratedCode, path: Path) -> None:
-    # A fixed short prefix: a name near the 255-byte limit would not fit a longer one.
-    tmp = Path(tempfile.mkdtemp(dir=path.parent, prefix=".opcount-", suffix=".tmp"))
-    try:
-        for name, text in code.files.items():
-            _write_new(tmp / name, text, 0o644)
-        os.chmod(tmp, 0o755)
-        os.rename(tmp, path)
-    finally:
-        shutil.rmtree(tmp, ignore_errors=True)  # nothing left after the rename; after a failure, the partial folder
+def _carry_over(current: Path, staging: Path, code: GeneratedCode) -> None:
+    """Everything of the user's in `current` goes into `staging`: all but the files written now,
+    the stale generated ones and opcount's own temporaries."""
+    with os.scandir(current) as entries:
+        keep = [entry for entry in entries
+                if entry.name not in code.files and not entry.name.startswith(".opcount-")
+                and not (_generated_name(entry.name) and entry.is_file(follow_symlinks=False)
+                         and _is_ours(entry.path))]
+    for entry in keep:
+        if entry.is_dir(follow_symlinks=False):
+            shutil.copytree(entry.path, staging / entry.name, symlinks=True, copy_function=_link_or_copy)
+        else:
+            _link_or_copy(entry.path, staging / entry.name)
 
 
-def _fill_folder(code: GeneratedCode, path: Path, out: str | Path) -> None:
-    modes = {name: _target_mode(path / name, out) for name in code.files}
-    with os.scandir(path) as entries:
-        stale = [entry.path for entry in entries
-                 if entry.name not in code.files and _generated_name(entry.name)
-                 and entry.is_file(follow_symlinks=False) and _is_ours(entry.path)]
-    temps: dict[str, str] = {}
+def _link_or_copy(src: str, dst: str | Path) -> None:
+    if os.path.islink(src):
+        os.symlink(os.readlink(src), dst)
+        return
     try:
-        for name, text in code.files.items():
-            fd, temps[name] = tempfile.mkstemp(dir=path, prefix=f".{name}.", suffix=".tmp")
-            os.close(fd)
-            _write_new(Path(temps[name]), text, 0o644 if modes[name] is None else modes[name])
-        for name, tmp in temps.items():
-            os.replace(tmp, path / name)
-    finally:
-        for tmp in temps.values():
-            if os.path.lexists(tmp):
-                os.unlink(tmp)
-    for stale_path in stale:
-        os.unlink(stale_path)
+        os.link(src, dst, follow_symlinks=False)
+    except OSError:
+        shutil.copy2(src, dst, follow_symlinks=False)
 
 
 def _target_mode(target: Path, out: str | Path) -> int | None:

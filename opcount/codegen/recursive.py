@@ -20,7 +20,6 @@ recursive --control-law`` sums them per joint). Parameters are run-time argument
 
 from __future__ import annotations
 
-import subprocess
 import tempfile
 import weakref
 from collections.abc import Sequence
@@ -209,11 +208,15 @@ class RecursiveLibrary:
     def __init__(self, folder: Path, workdir: tempfile.TemporaryDirectory) -> None:
         import cffi
 
-        from .build import compile_folder, find_compiler
+        from .build import compile_folder, find_compiler, run_child
 
-        library = compile_folder(folder, Path(workdir.name) / "libopcount_recursive.so")
-        done = subprocess.run([*find_compiler(), "-E", "-P", "-I", str(folder), "-x", "c", "-"],
-                              input='#include "opcount_arm.h"\n', capture_output=True, text=True, check=False)
+        try:
+            library = compile_folder(folder, Path(workdir.name) / "libopcount_recursive.so")
+            done = run_child([*find_compiler(), "-E", "-P", "-I", str(folder), "-x", "c", "-"],
+                             '#include "opcount_arm.h"\n')
+        except BaseException:
+            workdir.cleanup()  # now, not at exit
+            raise
         if done.returncode != 0:
             from .build import BuildError
 
@@ -254,10 +257,14 @@ def load_recursive(code: GeneratedCode) -> RecursiveLibrary:
     Raises `opcount.cbuild.CompilerNotFound` or `BuildError` (both `OpcountError`).
     """
     work = tempfile.TemporaryDirectory(prefix="opcount-recursive-")
-    src = Path(work.name) / "src"
-    src.mkdir()
-    for name, text in code.files.items():
-        (src / name).write_text(text, encoding="utf-8")
+    try:
+        src = Path(work.name) / "src"
+        src.mkdir()
+        for name, text in code.files.items():
+            (src / name).write_text(text, encoding="utf-8")
+    except BaseException:
+        work.cleanup()
+        raise
     return RecursiveLibrary(src, work)
 
 

@@ -30,7 +30,6 @@ import hashlib
 import math
 import os
 import shutil
-import subprocess
 import tempfile
 from dataclasses import dataclass, field
 from functools import lru_cache
@@ -40,7 +39,7 @@ from typing import Any
 import numpy as np
 from sympy.printing.c import C99CodePrinter
 
-from ..codegen.build import BuildError, CompilerNotFound, find_compiler
+from ..codegen.build import BuildError, CompilerNotFound, find_compiler, run_child
 from ..dynamics.evaluate import compile_program, mass_matrix
 from ..dynamics.newton_euler import ArmSymbols, derive_program
 from ..errors import InvalidInputError, OpcountError
@@ -131,7 +130,7 @@ def compile_shared(source: str, stem: str) -> Path:
         src.write_text(source)
         out = work / lib.name
         try:
-            proc = subprocess.run([*cc, *flags, str(src), "-o", str(out), "-lm"], capture_output=True, text=True)
+            proc = run_child([*cc, *flags, str(src), "-o", str(out), "-lm"])  # ended with us on Ctrl-C
         except OSError as exc:  # the compiler, not the folder
             raise CompilerNotFound(f"C compiler {cc[0]!r} cannot be run: {exc.strerror or exc}") from None
         if proc.returncode != 0:
