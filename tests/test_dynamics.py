@@ -76,8 +76,10 @@ def test_api_bad_arguments_raise_opcount_errors():
                  lambda: arm.inverse_dynamics(zero, zero, zero, form="nope")):
         with pytest.raises(InvalidInputError):
             call()
-    # a NaN state is not an input error: it propagates (a simulation reports it as divergence)
-    assert np.isnan(arm.inverse_dynamics([np.nan, 0.0], zero, zero)).any()
+    # one rule for non-finite states: NaN is refused like infinity (check_vector)
+    for bad in (np.nan, np.inf):
+        with pytest.raises(InvalidInputError, match="non-finite"):
+            arm.inverse_dynamics([bad, 0.0], zero, zero)
 
 
 def test_api_arm_and_weights_reject_non_numbers():

@@ -25,6 +25,8 @@ def check_cost_weight(name: str, value: Real) -> Real:
     try:
         if isinstance(value, str) and "_" in value:  # float() takes "1_000"; a typo more often than not
             raise ValueError
+        if isinstance(value, bool):  # True is 1 to float(), but never meant as a cost
+            raise TypeError
         x = float(value)
     except (TypeError, ValueError, OverflowError):
         raise InvalidInputError(f"{name} must be a number, got {shown(value)}") from None

@@ -38,7 +38,7 @@ import pandas as pd
 from numpy.polynomial import Polynomial
 from scipy.optimize import OptimizeWarning, curve_fit
 
-from ..errors import InvalidInputError
+from ..errors import InvalidInputError, shown
 from .sweep import QUANTITIES, SweepResult
 
 __all__ = [
@@ -167,14 +167,33 @@ class ModelFit:
 
 
 def _as_arrays(dofs, values) -> tuple[tuple[int, ...], np.ndarray, np.ndarray]:
+    """(N as ints, N as floats, values as floats); anything else is an `InvalidInputError`."""
+    for name, seq in (("N", dofs), ("values", values)):
+        if isinstance(seq, (str, bytes)) or not hasattr(seq, "__len__") or not hasattr(seq, "__iter__"):
+            raise InvalidInputError(f"the {name} to fit must be a sequence of numbers, got {shown(seq)}")
+    if not all(isinstance(n, (int, np.integer)) and not isinstance(n, bool) for n in dofs):
+        bad = next(n for n in dofs if not isinstance(n, (int, np.integer)) or isinstance(n, bool))
+        raise InvalidInputError(f"each N to fit must be a whole number, got {shown(bad)}")
     dofs = tuple(int(n) for n in dofs)
     if len(dofs) != len(values):
         raise InvalidInputError(f"{len(dofs)} N values but {len(values)} y values")
     if len(set(dofs)) != len(dofs):
         raise InvalidInputError("each N may appear only once in a fit set")
-    y = np.array([float(v) for v in values], dtype=float)
+    y = []
+    for v in values:
+        try:
+            if isinstance(v, (bool, str, bytes, complex)):
+                raise TypeError
+            y.append(float(v))
+        except (TypeError, ValueError):
+            raise InvalidInputError(f"values to fit must be real numbers, got {shown(v)}") from None
+        except OverflowError:  # an int beyond 1.8e308
+            raise InvalidInputError(f"value to fit {shown(v)} is too large for a float (limit 1.8e308)") from None
+    y = np.array(y, dtype=float)
     if not np.all(np.isfinite(y)):
         raise InvalidInputError("values to fit must be finite")
+    if np.any(np.abs(y) > 1e300):  # the fits square and sum them: keep clear of overflow
+        raise InvalidInputError("values to fit must be below 1e300 in size")
     return dofs, np.asarray(dofs, dtype=float), y
 
 
@@ -436,7 +455,7 @@ def fit_models(dofs: Sequence[int], values: Sequence[Real], holdout_dofs: Sequen
     hold, _, _ = _as_arrays(holdout_dofs, holdout_values)
     if overlap := sorted(set(fit_dofs) & set(hold)):
         raise InvalidInputError(f"N {', '.join(map(str, overlap))} in both the fit and the held-out set")
-    if any(float(v) <= 0 for v in holdout_values):
+    if any(float(v) <= 0 for v in holdout_values):  # numbers: checked by _as_arrays
         raise InvalidInputError("held-out values must be positive (errors are relative)")
     models = [fit_polynomial(fit_dofs, values, degree, quantity)]
     extra: list[str] = []
@@ -448,6 +467,17 @@ def fit_models(dofs: Sequence[int], values: Sequence[Real], holdout_dofs: Sequen
                          tuple(models), tuple(extra))
 
 
+def _dof_list(name: str, dofs) -> tuple:
+    if isinstance(dofs, (str, bytes)) or not hasattr(dofs, "__iter__"):
+        raise InvalidInputError(f"{name} must be a sequence of whole numbers, got {shown(dofs)}")
+    dofs = tuple(dofs)
+    try:
+        hash(dofs)
+    except TypeError:
+        raise InvalidInputError(f"{name} must be a sequence of whole numbers, got {shown(dofs)}") from None
+    return dofs
+
+
 def fit_sweep(result: SweepResult, form: str, quantity: str = "n_arith",
               fit_dofs: Sequence[int] | None = None, holdout_dofs: Sequence[int] = (),
               degree: int = DEFAULT_DEGREE) -> FitComparison:
@@ -455,13 +485,16 @@ def fit_sweep(result: SweepResult, form: str, quantity: str = "n_arith",
 
     Every N in `fit_dofs` and `holdout_dofs` must have been swept.
     """
-    if quantity not in QUANTITIES:
-        raise InvalidInputError(f"unknown quantity {quantity!r}; choose from {', '.join(QUANTITIES)}")
-    if form not in result.forms:
+    if not isinstance(result, SweepResult):
+        raise InvalidInputError(f"result must be a SweepResult (from opcount.sweep), got {type(result).__name__}")
+    if not isinstance(quantity, str) or quantity not in QUANTITIES:
+        raise InvalidInputError(f"unknown quantity {shown(quantity)}; choose from {', '.join(QUANTITIES)}")
+    if not isinstance(form, str) or form not in result.forms:
         raise InvalidInputError(f"form {form!r} was not swept")
     swept, values = result.values(form, quantity)
     table = dict(zip(swept, values, strict=True))
-    holdout_dofs = tuple(holdout_dofs)
+    holdout_dofs = _dof_list("holdout_dofs", holdout_dofs)
+    fit_dofs = None if fit_dofs is None else _dof_list("fit_dofs", fit_dofs)
     if fit_dofs is None:
         fit_dofs = tuple(n for n in swept if n not in holdout_dofs)
     if missing := sorted((set(fit_dofs) | set(holdout_dofs)) - set(swept)):

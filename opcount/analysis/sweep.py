@@ -99,11 +99,15 @@ def parse_dof_range(text: str) -> tuple[int, ...]:
 
 def check_forms(forms: str | Iterable[str]) -> tuple[str, ...]:
     """Distinct forms in the order given; ``"all"`` means every form in `opcount.forms.FORMS`."""
+    if not isinstance(forms, str) and (isinstance(forms, bytes) or not hasattr(forms, "__iter__")):
+        raise InvalidInputError(f"forms must be a form name or a sequence of them, got {shown(forms)}")
     forms = (forms,) if isinstance(forms, str) else tuple(forms)
     if not forms:
         raise InvalidInputError("no form given")
     out: list[str] = []
     for form in forms:
+        if not isinstance(form, str):
+            raise InvalidInputError(f"a form is a name such as 'tree', got {shown(form)}")
         expanded = FORMS if form == "all" else (form,)
         for f in expanded:
             if f not in FORMS:
@@ -238,6 +242,9 @@ def sweep(dofs: Sequence[int] | str, forms: Sequence[str] | str = ("tree",), add
     """
     if isinstance(dofs, str):
         dofs = parse_dof_range(dofs)
+    elif isinstance(dofs, bytes) or not hasattr(dofs, "__iter__"):
+        raise InvalidInputError(f"dofs must be a sequence of whole numbers or a range text such as '2..6', "
+                                f"got {shown(dofs)}")
     else:
         dofs = tuple(sorted({check_dof(n) for n in dofs}))
         if not dofs:

@@ -33,6 +33,7 @@ from functools import lru_cache
 
 import sympy as sp
 
+from ..errors import InvalidInputError, shown
 from ..model.arm import check_dof
 from .program import Program, Quantity
 
@@ -117,9 +118,8 @@ class _Builder:
         return sym
 
 
-@lru_cache(maxsize=1024)
 def derive_program(dof: int, variant: str = "correct", control_law: bool = False) -> Program:
-    """Newton-Euler program of the planar `dof`-R arm.
+    """Newton-Euler program of the planar `dof`-R arm (cached: the same arguments give the same object).
 
     Parameters
     ----------
@@ -129,10 +129,22 @@ def derive_program(dof: int, variant: str = "correct", control_law: bool = False
         The moment balance to use (see the module docstring).
     control_law : bool
         Replace each qdd_j by the commanded acceleration u_j of Eq. 4.
+
+    Raises
+    ------
+    InvalidInputError
+        For any other argument (checked before the cache sees it).
     """
     dof = check_dof(dof)
-    if variant not in VARIANTS:
-        raise ValueError(f"unknown variant {variant!r}; choose from {VARIANTS}")
+    if not isinstance(variant, str) or variant not in VARIANTS:
+        raise InvalidInputError(f"unknown variant {shown(variant)}; choose from {', '.join(VARIANTS)}")
+    if isinstance(control_law, str) or control_law not in (True, False):
+        raise InvalidInputError(f"control_law must be True or False, got {shown(control_law)}")
+    return _derived(dof, variant, bool(control_law))
+
+
+@lru_cache(maxsize=1024)
+def _derived(dof: int, variant: str, control_law: bool) -> Program:
     S = ArmSymbols(dof)
     q, qd, m, l, s, c, g = S.q, S.qd, S.m, S.l, S.s, S.c, S.g
     b = _Builder()

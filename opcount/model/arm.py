@@ -162,6 +162,9 @@ def load_params(path: str | Path) -> PlanarArm:
         raise InvalidInputError(f"parameter file is a directory: {path}") from None
     except tomllib.TOMLDecodeError as exc:
         raise InvalidInputError(f"parameter file {path} is not valid TOML: {exc}") from None
+    except RecursionError:  # tomllib parses nested arrays recursively
+        raise InvalidInputError(f"parameter file {path}: arrays nested too deeply "
+                                "(masses and lengths are flat lists of numbers)") from None
     except UnicodeDecodeError:
         raise InvalidInputError(f"parameter file {path} is not valid TOML: not UTF-8 text") from None
     except OSError as exc:
@@ -187,15 +190,26 @@ def _is_number(x) -> bool:
 
 
 def check_vector(name: str, x, dof: int) -> list[float]:
-    """`x` as a list of `dof` floats: one number per joint, a flat sequence. NaN passes and
-    propagates, as in numpy (a simulation reports it as divergence); an infinity is refused
-    (sin and cos of it are undefined)."""
+    """`x` as a list of `dof` finite floats: one real number per joint, a flat sequence.
+
+    The one rule of the public API for state vectors (and every other per-joint vector it takes):
+    NaN and infinity are both refused with `InvalidInputError` (sin and cos of an infinity are
+    undefined, and a NaN would only come back as NaN torques). So are complex numbers, booleans,
+    text, and numpy arrays of any dtype but integers and floats (an object array included). The
+    simulation does not pass through here: its integrator reports a state that turns non-finite
+    as divergence.
+    """
+    if isinstance(x, np.ndarray) and x.dtype.kind not in "iuf":
+        raise InvalidInputError(f"{name} must be real numbers, got an array of dtype {x.dtype}")
     try:
+        raw = np.asarray(x)
+        if raw.dtype.kind not in "iufO":  # complex, bool, str, bytes, dates
+            raise TypeError
         arr = np.asarray(x, dtype=float)
     except (TypeError, ValueError, OverflowError):
-        raise InvalidInputError(f"{name} must be {dof} numbers, got {x!r}") from None
+        raise InvalidInputError(f"{name} must be {dof} real numbers, got {shown(x)}") from None
     if arr.ndim > 1 or arr.size != dof:
         raise InvalidInputError(f"{name} must have {dof} entries, got shape {arr.shape}")
-    if np.isinf(arr).any():
-        raise InvalidInputError(f"{name} has an infinite entry")
+    if not np.isfinite(arr).all():
+        raise InvalidInputError(f"{name} has a non-finite entry (NaN or infinity): {shown(arr.tolist())}")
     return arr.reshape(-1).tolist()
