@@ -31,6 +31,7 @@ nodes, and all messages share the one medium.
 
 from __future__ import annotations
 
+import weakref
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from functools import lru_cache
@@ -224,7 +225,7 @@ class _Builder:
     def __init__(self, dof: int, topology: str) -> None:
         self.dof = dof
         self.topology = topology
-        self.signals = Signals(dof)
+        self.signals = _signals(dof)
         # value -> {node: event at which it became available there (None: sampled at time 0)}
         self.holders: dict[sp.Symbol, dict[int, str | None]] = {s: {j: None} for s, j in self.signals.home.items()}
         self.tasks: dict[str, dict] = {}
@@ -232,15 +233,15 @@ class _Builder:
     def _message(self, name: str, resource: tuple, src: int, dst: int | None) -> dict:
         if name not in self.tasks:
             self.tasks[name] = {"kind": "message", "resource": resource, "node": src, "dest": dst,
-                                "scalars": [], "after": []}
+                                "scalars": {}, "after": {}}
         return self.tasks[name]
 
     @staticmethod
     def _load(msg: dict, value: sp.Symbol, event: str | None) -> None:
-        if value not in msg["scalars"]:
-            msg["scalars"].append(value)
-        if event is not None and event not in msg["after"]:
-            msg["after"].append(event)
+        # dicts as ordered sets: a plan at N = 200 loads millions of scalars (list scans were most of the time)
+        msg["scalars"][value] = None
+        if event is not None:
+            msg["after"][event] = None
 
     def need(self, value: sp.Symbol, node: int, key: str | None) -> str | None:
         """Make `value` available at `node`; return the event after which it is there.
@@ -283,10 +284,8 @@ class _Builder:
         computed = {q.symbol for q in spec.quantities}
         needed = set()
         for qty in spec.quantities:
-            for sym in qty.operands:
-                w = self.signals.wire(sym)
-                if w is not None and w not in computed:
-                    needed.add(w)
+            needed |= _wires(self.signals, qty)
+        needed -= computed
         after = []
         for value in sorted(needed, key=self.signals.state_order):
             event = self.need(value, spec.node, spec.name)
@@ -310,6 +309,26 @@ class _Builder:
             tasks.append(Task(name, t["kind"], t["resource"], tuple(t["after"]), t["node"], t["dest"],
                               t.get("ops"), scalars, t.get("quantities", ())))
         return Plan(self.dof, form, self.topology, control_law, _topological(tasks), tuple(deliveries))
+
+
+@lru_cache(maxsize=8)
+def _signals(dof: int) -> Signals:
+    return Signals(dof)  # one per N: its tables are built once, not once per plan
+
+
+_WIRES: dict[int, tuple] = {}  # id(quantity) -> (weak reference to it, its wires): does not keep programs alive
+
+
+def _wires(signals: Signals, qty) -> frozenset:
+    """The scalars that carry `qty`'s operands between nodes (constants dropped), memoized per quantity
+    object (by identity: comparing quantities compares their expressions, which is slow)."""
+    key = id(qty)
+    hit = _WIRES.get(key)
+    if hit is not None and hit[0]() is qty:
+        return hit[1]
+    out = frozenset(w for w in map(signals.wire, qty.operands) if w is not None)
+    _WIRES[key] = (weakref.ref(qty, lambda _, key=key: _WIRES.pop(key, None)), out)
+    return out
 
 
 def _topological(tasks: list[Task]) -> tuple[Task, ...]:

@@ -172,14 +172,20 @@ def _price(dof, specs, model, topology, control_law, label) -> TimingResult:
 def _busy_key(dof, specs, model, topology, control_law) -> tuple:
     """(period, sum of squared busy times): the period without scheduling, and a tie-breaker
     that rewards evening out the load."""
+    return _busy(dof, specs, model, topology, control_law)[0]
+
+
+def _busy(dof, specs, model, topology, control_law) -> tuple[tuple, tuple]:
+    """`_busy_key` and the busiest resource (``("cpu", k)``, ``("link", k, k+1)`` or ``("bus",)``)."""
     plan = build_plan(dof, specs, topology, control_law)
     busy: dict[tuple, Real] = {}
     for t in plan.tasks:
         busy[t.resource] = busy.get(t.resource, 0) + model.duration(t)
     values = list(busy.values())
     peak = max(values)
+    bottleneck = next(r for r, v in busy.items() if v == peak)
     # Squares relative to the peak: absolute ones underflow when times are tiny (1e-200 s per unit).
-    return (peak, sum((float(v) / float(peak)) ** 2 for v in values) if peak else 0.0)
+    return (peak, sum((float(v) / float(peak)) ** 2 for v in values) if peak else 0.0), bottleneck
 
 
 # -- sweep heuristic (period) ------------------------------------------------------------------
@@ -269,7 +275,11 @@ def sweep_candidates(dof: int, model: TimingModel, topology: str = "chain", cont
     small = free_comm or dof <= 6  # each trial is cheap: search wider
     if max_passes is None:
         max_passes = 50 if small else 2
-    deltas = (1, -1, 2, -2, 3, -3) if small else (1, -1)
+    if not small:  # each trial routes every message of a plan (0.3 s at N = 200): only moves that can help
+        return [(label, _nodes_from_cuts(_bottleneck_search(cuts, seq, order, model, topology, control_law, dof,
+                                                            max_passes * _TRIALS_PER_PASS), seq, len(order)))
+                for label, cuts in starts]
+    deltas = (1, -1, 2, -2, 3, -3)
     out = []
     for label, cuts in starts:
         cuts = list(cuts)
@@ -290,6 +300,45 @@ def sweep_candidates(dof: int, model: TimingModel, topology: str = "chain", cont
                 break
         out.append((label, _nodes_from_cuts(cuts, seq, len(order))))
     return out
+
+
+#: Trials per pass of the bottleneck search (N > 6 with communication costs): bounded, not ~4N.
+_TRIALS_PER_PASS = 24
+
+
+def _bottleneck_search(cuts, seq, order, model, topology, control_law, dof, budget: int) -> list[int]:
+    """Local search on the cuts, trying only moves of cuts that bound a block on the busiest
+    resource (a processor, or the two ends of the busiest link): a move elsewhere cannot lower the
+    period. At most `budget` plans are built; the first improving move is taken each time."""
+    cuts = list(cuts)
+
+    def busy(c):
+        return _busy(dof, segments_from_nodes(order, _nodes_from_cuts(c, seq, len(order))), model, topology,
+                     control_law)
+
+    best, neck = busy(cuts)
+    trials = 0
+    while trials < budget:
+        nodes = {neck[1]} if neck[0] == "cpu" else set(neck[1:]) if neck[0] == "link" else set(seq)
+        movable = sorted({i for b, node in enumerate(seq) if node in nodes for i in (b, b + 1)
+                          if 0 < i < len(cuts) - 1})
+        improved = False
+        for blk in movable:
+            for delta in (1, -1):
+                pos = cuts[blk] + delta
+                if not cuts[blk - 1] <= pos <= cuts[blk + 1] or trials >= budget:
+                    continue
+                trial = cuts[:blk] + [pos] + cuts[blk + 1:]
+                trials += 1
+                key, where = busy(trial)
+                if key < best:
+                    best, neck, cuts, improved = key, where, trial, True
+                    break
+            if improved:
+                break
+        if not improved:
+            break
+    return cuts
 
 
 def q_cost(qty: Quantity, model: TimingModel) -> Real:
