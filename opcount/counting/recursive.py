@@ -123,7 +123,7 @@ def _forward_set(program: Program, i: int) -> list[Quantity]:
     return [qty for qty in program.ancestors(tips) if qty.link == i]
 
 
-@lru_cache(maxsize=64)
+@lru_cache(maxsize=4)  # one N at a time (see dynamics.newton_euler._derived)
 def recursive_scheme(dof: int, control_law: bool = False) -> RecursiveScheme:
     """Split the correct Newton-Euler program of a `dof`-R arm into per-joint steps.
 
@@ -227,7 +227,7 @@ def compile_block(quantities: Sequence[Quantity], label: str = "block") -> Calla
     return namespace["_block"]
 
 
-@lru_cache(maxsize=64)
+@lru_cache(maxsize=4)
 def _compiled(dof: int, control_law: bool):
     scheme = recursive_scheme(dof, control_law)
     return scheme, {step.name: compile_block(step.quantities, step.name) for step in scheme.steps}

@@ -143,7 +143,9 @@ def derive_program(dof: int, variant: str = "correct", control_law: bool = False
     return _derived(dof, variant, bool(control_law))
 
 
-@lru_cache(maxsize=1024)
+# Small on purpose: a command works on one N at a time (its two variants, with and without the control
+# law), and a sweep to N = 200 must not keep every program it derived alive (1.6 GB with 1024 entries).
+@lru_cache(maxsize=8)
 def _derived(dof: int, variant: str, control_law: bool) -> Program:
     S = ArmSymbols(dof)
     q, qd, m, l, s, c, g = S.q, S.qd, S.m, S.l, S.s, S.c, S.g
