@@ -7,7 +7,7 @@ import click
 from ..analysis.analyze import analyze
 from ..counting.terms import repeated_terms
 from .options import arm_from_options, arm_options, cost_options, dof_option, form_option, output_options
-from .render import emit
+from .render import emit, track
 
 __all__ = ["command"]
 
@@ -38,9 +38,11 @@ def command(dof, form, add_cost, mul_cost, control_law, terms, latex, masses, le
     if terms and control_law:
         raise click.UsageError("--terms lists the repeated terms of the dynamics; --control-law does not apply")
     if terms:
-        report = repeated_terms(dof, form)
+        report = repeated_terms(dof, form, progress=track)
         title = f"opcount analyze --terms: {dof}R planar arm, repeated terms of form '{report.form}'"
-        emit(report.to_pandas(latex), report.to_dict(), fmt, output, None, report.notes, title)
+        # The JSON document prints every term twice more (text and LaTeX): only when it is asked for.
+        document = report.to_dict() if fmt == "json" else {}
+        emit(report.to_pandas(latex, progress=track), document, fmt, output, None, report.notes, title)
         return
     result = analyze(dof, form=form, add_cost=add_cost, mul_cost=mul_cost, control_law=control_law)
     title = f"opcount analyze: {dof}R planar arm, form '{form}', cost = {add_cost}*adds + {mul_cost}*mults"

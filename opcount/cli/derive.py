@@ -8,7 +8,7 @@ import sympy as sp
 from ..counting.forms import FORM_NOTES, form_program
 from ..errors import InvalidInputError
 from .options import dof_option
-from .render import note
+from .render import note, track
 
 __all__ = ["command", "MAX_INLINE_DOF"]
 
@@ -41,6 +41,8 @@ def command(dof, form, latex, show_program, control_law):
         for i, tau in enumerate(program.outputs, start=1):
             click.echo(f"\\tau_{{{i}}} = {sp.latex(tau)}" if latex else f"tau_{i} = {tau}")
         return
-    for i, tau in enumerate(program.outputs, start=1):
-        expr = program.inline(tau)
-        click.echo(f"\\tau_{{{i}}} = {sp.latex(expr)}" if latex else f"tau_{i} = {expr}")
+    # Printed after the progress bar is gone (N = 6 takes seconds): inline and print each torque first.
+    lines = [f"\\tau_{{{i}}} = {show(program.inline(tau))}" if latex else f"tau_{i} = {program.inline(tau)}"
+             for i, tau in enumerate(track(program.outputs, dof, "inlining torques"), start=1)]
+    for line in lines:
+        click.echo(line)

@@ -45,10 +45,12 @@ class TermsReport:
     terms: tuple[RepeatedTerm, ...]
     notes: tuple[str, ...] = ()
 
-    def to_pandas(self, latex: bool = False) -> pd.DataFrame:
+    def to_pandas(self, latex: bool = False, progress=None) -> pd.DataFrame:
+        """One row per term; `progress(iterable, total, description)` may wrap the printing
+        (seconds at N = 200)."""
         show = sp.latex if latex else sp.sstr
         rows = []
-        for t in self.terms:
+        for t in (progress or _identity)(self.terms, len(self.terms), "printing terms"):
             row = {"term": t.name, "expression": show(t.expression), "table3": t.table3_row or ""}
             row.update({f"joint_{j}": k for j, k in enumerate(t.counts, start=1)})
             rows.append(row)
@@ -72,23 +74,29 @@ class TermsReport:
 _TABLE3 = {"a1x": 1, "a1y": 2, "cent_2": 3, "tang_2": 4, "tang_3": 5, "cent_3": 6}
 
 
-def repeated_terms(dof: int, form: str = "paper") -> TermsReport:
+def _identity(iterable, total, description):
+    return iterable
+
+
+def repeated_terms(dof: int, form: str = "paper", progress=None) -> TermsReport:
     """Quantities occurring more than once in the joints' inlined torques under `form`.
 
     Only quantities that cost at least one operation of their own are listed; for
     ``paper-terms`` the counts are those of the ``paper`` trees the terms were taken from.
+    `progress(iterable, total, description)`, if given, wraps the loops (the CLI's progress bar).
     """
+    wrap = progress or _identity
     dof = check_dof(dof)
     check_form(form)
     asked = form
     if form in ("cse", "central", "recursive"):
         form = "tree"  # sharing is a way to evaluate the tree; the repetitions are the tree's
     program = form_program(dof, form)
-    per_joint = [occurrences(program, tau) for tau in program.outputs]
+    per_joint = [occurrences(program, tau) for tau in wrap(program.outputs, dof, "counting occurrences")]
     sizes = tree_counts(program)
     marked = paper_terms(program) if dof == 3 and form in ("paper", "paper-terms") else frozenset()
     terms = []
-    for qty in program.quantities:
+    for qty in wrap(program.quantities, len(program.quantities), "finding repeated terms"):
         own = count_ops(qty.expr)
         if own.arith == 0:
             continue
