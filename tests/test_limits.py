@@ -69,3 +69,18 @@ def test_the_sweep_partition_search_is_bounded(monkeypatch):
     candidates = loadbalance.sweep_candidates(16, TimingModel(1, 1, 0, 1, 4))
     assert len(candidates) == 2
     assert built[0] <= 2 * (2 * loadbalance._TRIALS_PER_PASS + 1)
+
+
+def test_a_huge_table_is_printed_as_markdown(capsys):
+    # rich needs minutes and gigabytes for analyze --terms at N = 200 (~800,000 cells)
+    import pandas as pd
+
+    from opcount.cli.render import RICH_MAX_CELLS, emit
+
+    frame = pd.DataFrame({f"c{k}": range(RICH_MAX_CELLS // 10 + 1) for k in range(10)})
+    emit(frame, {}, "table", None)
+    out, err = capsys.readouterr()
+    assert out.startswith("| c0") and "printed as Markdown" in err
+    emit(frame.head(3), {}, "table", None)
+    out, err = capsys.readouterr()
+    assert not out.startswith("|") and "c9" in out and err == ""

@@ -39,11 +39,20 @@ def _rich(frame: pd.DataFrame, summary: Mapping | None, title: str, console: Con
         console.print(extra)
 
 
+#: Beyond this many cells a rich table takes minutes and gigabytes (analyze --terms at N = 200:
+#: ~800,000 cells); format 'table' then prints the same rows as Markdown, with a note.
+RICH_MAX_CELLS = 20_000
+
+
 def emit(frame: pd.DataFrame, document: Mapping, fmt: str, output: Path | None,
          summary: Mapping | None = None, notes=(), title: str = "") -> None:
     """Print or write one result in format `fmt`; notes always go to stderr too."""
     for text in notes:
         note(text)
+    if fmt == "table" and frame.size > RICH_MAX_CELLS:
+        note(f"{frame.size} cells: printed as Markdown (a rich table is slow beyond {RICH_MAX_CELLS}); "
+             "--format csv or json for data")
+        fmt = "markdown"
     if fmt == "json":
         text = to_json(document)
     elif fmt == "csv":
