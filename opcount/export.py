@@ -11,15 +11,16 @@ import io
 import json
 import math
 import os
-import tempfile
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
 import pandas as pd
 
+from .atomic import OutputSet, current_outputs
 from .columns import COST, column, csv_header, time_scale
 from .errors import InvalidInputError
+from .paths import check_writable, probe_folder
 
 __all__ = ["FORMATS", "format_cell", "format_column", "DisplayColumn", "display_columns", "legend",
            "to_markdown", "to_latex", "to_csv", "to_json", "write_atomic", "check_writable",
@@ -246,67 +247,17 @@ def to_csv(frame: pd.DataFrame, summary: Mapping | None = None, notes=()) -> str
     return buf.getvalue()
 
 
-def check_writable(path: str | Path) -> Path:
-    """Fail early, before any work, if `path` cannot be written; return the file to replace.
-
-    A symlink is followed (the link stays, its target is replaced). Anything that exists and is
-    not a regular file (a folder, a device such as /dev/null, a pipe) is refused: replacing it by
-    rename would destroy it.
-    """
-    text = os.fspath(path)
-    if not text.strip():
-        raise InvalidInputError("no file name given")
-    given = Path(text)
-    try:
-        path = Path(os.path.realpath(given)) if given.is_symlink() else given
-        if path.is_symlink():  # realpath stops at a loop of links
-            raise InvalidInputError(f"cannot write {given}: a loop of symbolic links")
-        parent = path.parent if str(path.parent) else Path(".")
-        if path.is_dir():
-            raise InvalidInputError(f"cannot write {given}: it is a directory")
-        if text.endswith(("/", os.sep)):
-            raise InvalidInputError(f"cannot write {text}: a file name is needed, not a folder")
-        if path.exists() and not path.is_file():
-            raise InvalidInputError(f"cannot write {given}: not a regular file (opcount replaces only regular files)")
-        if parent.exists() and not parent.is_dir():
-            raise InvalidInputError(f"cannot write {given}: {parent} is a file, not a folder")
-        if not parent.is_dir():
-            raise InvalidInputError(f"cannot write {given}: folder {parent} does not exist")
-    except OSError as exc:  # a name too long, a loop of links
-        raise InvalidInputError(f"cannot write {text[:80]}: {exc.strerror or exc}") from None
-    if not os.access(parent, os.W_OK) or (path.exists() and not os.access(path, os.W_OK)):
-        raise InvalidInputError(f"cannot write {given}: permission denied")
-    try:
-        probe_folder(parent)
-    except OSError as exc:
-        raise InvalidInputError(f"cannot write {given}: {exc.strerror or exc}") from None
-    return path
-
-
 def write_atomic(path: str | Path, data: str | bytes) -> Path:
     """Write via a temporary file in the same folder and rename: never a partial file.
-    An existing file keeps its permission bits; a new one gets 0644."""
-    given = path
-    path = check_writable(path)
-    mode = "wb" if isinstance(data, bytes) else "w"
-    tmp = None
-    try:
-        perms = path.stat().st_mode & 0o7777 if path.exists() else 0o644
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=_temp_prefix(path), suffix=".tmp")
-        with os.fdopen(fd, mode, **({} if mode == "wb" else {"encoding": "utf-8"})) as fh:
-            fh.write(data)
-        os.chmod(tmp, perms)
-        os.replace(tmp, path)
-    except OSError as exc:
-        if tmp is not None and os.path.exists(tmp):
-            os.unlink(tmp)
-        raise InvalidInputError(f"cannot write {given}: {exc.strerror or exc}") from None
-    return path
+    An existing file keeps its permission bits; a new one gets 0644.
 
-
-def _temp_prefix(path: Path) -> str:
-    # Short enough that a legal 255-character name still leaves room for the random part.
-    return f".{path.name[:40]}."
+    Inside an open `opcount.atomic.OutputSet` the file joins that set (renamed when the set
+    commits, with the others); otherwise it is a set of one, committed now."""
+    outputs = current_outputs()
+    if outputs is not None:
+        return outputs.write(path, data)
+    with OutputSet() as own:
+        return own.write(path, data)
 
 
 def check_distinct_outputs(**paths) -> None:
@@ -323,11 +274,3 @@ def check_distinct_outputs(**paths) -> None:
             if real == earlier or (both and os.path.samefile(real, earlier)):
                 raise InvalidInputError(f"{other} and {name} name the same file {path}")
         seen[name] = real
-
-
-def probe_folder(folder: str | Path) -> None:
-    """Create and drop a file in `folder`: os.access does not see read-only mounts or /proc.
-    Raises OSError."""
-    fd, probe = tempfile.mkstemp(dir=folder, prefix=".opcount-", suffix=".probe")
-    os.close(fd)
-    os.unlink(probe)

@@ -20,7 +20,8 @@ PACKAGE = ROOT / "opcount"
 #: The stages in pipeline order; a module may import its own stage and those before it.
 STAGES = ("base", "model", "dynamics", "counting", "analysis", "distributed", "codegen", "simulation",
           "plots", "report", "cli", "api")
-BASE_MODULES = {"opcount.errors", "opcount.export", "opcount.version", "opcount.columns", "opcount.quiet"}
+BASE_MODULES = {"opcount.errors", "opcount.export", "opcount.version", "opcount.columns", "opcount.quiet",
+                "opcount.atomic", "opcount.interrupts", "opcount.paths"}
 
 
 def module_name(path: Path) -> str:
@@ -33,7 +34,7 @@ def module_name(path: Path) -> str:
 def stage_of(module: str) -> str:
     if module in BASE_MODULES:
         return "base"
-    if module in ("opcount", "opcount.__main__"):
+    if module in ("opcount", "opcount.__main__", "opcount.entry"):
         return "api"
     sub = module.split(".")[1]
     if sub not in STAGES:
@@ -116,10 +117,14 @@ def test_no_import_circles():
             if len(comp) > 1:
                 cycles.append(sorted(comp))
 
-    sys.setrecursionlimit(max(sys.getrecursionlimit(), 10_000))
-    for v in g:
-        if v not in index:
-            visit(v)
+    limit = sys.getrecursionlimit()
+    sys.setrecursionlimit(max(limit, 10_000))
+    try:
+        for v in g:
+            if v not in index:
+                visit(v)
+    finally:
+        sys.setrecursionlimit(limit)
     assert not cycles, "import circles:\n" + "\n".join(" <-> ".join(c) for c in cycles)
 
 

@@ -9,13 +9,19 @@ from importlib import import_module
 
 import click
 
+from ..atomic import OutputSet
 from ..errors import OpcountError
+from ..interrupts import install_handlers, interrupted
 
 __all__ = ["cli", "main", "COMMANDS"]
 
 
 class _ReaderGone(Exception):
     """stdout's reader has gone (EPIPE); not an OSError, so that click does not exit 1 on it."""
+
+
+class _Interrupted(Exception):
+    """Ctrl-C or SIGTERM during a command (carried past click's own KeyboardInterrupt handling)."""
 
 
 class _StdoutFailed(OpcountError):
@@ -31,7 +37,11 @@ class _OneLineErrors(click.Group):
         try:
             rv = super().main(args, prog_name, complete_var, standalone_mode=False, **extra)
             _flush_stdout()
-        except click.exceptions.Abort:
+        except _Interrupted:
+            interrupted()
+        except click.exceptions.Abort as exc:
+            if isinstance(exc.__context__, KeyboardInterrupt):  # Ctrl-C while click parsed the arguments
+                interrupted()
             click.echo("opcount: aborted", err=True)
             sys.exit(1)
         except click.ClickException as exc:
@@ -49,7 +59,10 @@ class _OneLineErrors(click.Group):
 
     def invoke(self, ctx):
         try:
-            return super().invoke(ctx)
+            with OutputSet():  # every file a command writes: all of them or none (opcount.atomic)
+                return super().invoke(ctx)
+        except KeyboardInterrupt:  # also SIGTERM (opcount.entry); click would print a blank line first
+            raise _Interrupted() from None
         except BrokenPipeError:
             raise _ReaderGone() from None
         except OSError as exc:
@@ -117,4 +130,9 @@ def cli() -> None:
 
 
 def main() -> None:
-    cli()
+    """Run the command line (`opcount.entry.main`, the console script, also guards the imports)."""
+    install_handlers()
+    try:
+        cli()
+    except KeyboardInterrupt:
+        interrupted()

@@ -9,7 +9,7 @@ from ..counting.terms import repeated_terms
 from ..errors import InvalidInputError
 from .chain_options import chain_from_options, chain_options
 from .options import arm_from_options, arm_options, cost_options, dof_option, form_option, output_options, resolve_dof
-from .render import emit
+from .render import emit, track
 
 __all__ = ["command"]
 
@@ -47,11 +47,13 @@ def command(dof, form, add_cost, mul_cost, control_law, terms, latex, masses, le
     if terms and control_law:
         raise click.UsageError("--terms lists the repeated terms of the dynamics; --control-law does not apply")
     if terms:
-        report = repeated_terms(dof, form)
+        report = repeated_terms(dof, form, progress=track)
         title = f"opcount analyze --terms: {dof}R planar arm, repeated terms of form '{report.form}'"
         if latex and fmt == "table":  # --latex: a LaTeX table, not LaTeX inside a box-drawing table
             fmt = "latex"
-        emit(report.to_pandas(latex), report.to_dict(), fmt, output, None, report.notes, title,
+        # The JSON document prints every term twice more (text and LaTeX): only when it is asked for.
+        document = report.to_dict() if fmt == "json" else {}
+        emit(report.to_pandas(latex, progress=track), document, fmt, output, None, report.notes, title,
              latex_columns=("expression",) if latex else ())
         return
     result = analyze(dof, form=form, add_cost=add_cost, mul_cost=mul_cost, control_law=control_law)

@@ -12,7 +12,7 @@ from ..dynamics.spatial import derive_chain
 from ..errors import InvalidInputError
 from .chain_options import chain_from_options, chain_options
 from .options import DEFAULT_DOF, dof_option, output_options
-from .render import emit, note
+from .render import emit, note, track
 
 __all__ = ["command", "MAX_INLINE_DOF", "SYMBOL_KEY", "LINE_CHARS", "latex_lines"]
 
@@ -108,7 +108,9 @@ def command(dof, form, latex, show_program, control_law, urdf, dh_file, base, ti
     if show_program:
         for qty in program.quantities:
             rows.append({"name": qty.name, "expression": qty.expr, "link": qty.link, "description": qty.description})
-    for i, tau in enumerate(program.outputs, start=1):
+    # Inlining takes seconds at N = 6: a progress bar on a terminal, printed before any output line.
+    outputs = program.outputs if show_program else track(program.outputs, len(program.outputs), "inlining torques")
+    for i, tau in enumerate(outputs, start=1):
         rows.append({"name": f"tau_{i}", "expression": tau if show_program else program.inline(tau),
                      "link": i, "description": f"torque at joint {i}, N m"})
     if fmt != "table" or output is not None:

@@ -195,10 +195,14 @@ def load_recursive(code: GeneratedCode) -> RecursiveLibrary:
     Raises `opcount.cbuild.CompilerNotFound` or `BuildError` (both `OpcountError`).
     """
     work = tempfile.TemporaryDirectory(prefix="opcount-recursive-")
-    src = Path(work.name) / "src"
-    src.mkdir()
-    for name, text in code.files.items():
-        (src / name).write_text(text, encoding="utf-8")
+    try:
+        src = Path(work.name) / "src"
+        src.mkdir()
+        for name, text in code.files.items():
+            (src / name).write_text(text, encoding="utf-8")
+    except BaseException:
+        work.cleanup()
+        raise
     return RecursiveLibrary(src, work)
 
 

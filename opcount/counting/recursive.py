@@ -144,7 +144,7 @@ def _planar_tips(program: Program):
     return lambda i: [program.by_name[n].symbol for n in (f"a{i}x", f"a{i}y") if n in program.by_name]
 
 
-@lru_cache(maxsize=64)
+@lru_cache(maxsize=4)  # one N at a time (see dynamics.newton_euler._derived)
 def recursive_scheme(dof: int, control_law: bool = False) -> RecursiveScheme:
     """Split the correct Newton-Euler program of a planar `dof`-R arm into per-joint steps
     (`recursive_scheme_of` its program)."""
@@ -298,7 +298,7 @@ def compile_block(quantities: Sequence[Quantity], label: str = "block") -> Calla
     return namespace["_block"]
 
 
-@lru_cache(maxsize=64)
+@lru_cache(maxsize=4)
 def _compiled(dof: int, control_law: bool):
     scheme = recursive_scheme(dof, control_law)
     return scheme, {step.name: compile_block(step.quantities, step.name) for step in scheme.steps}

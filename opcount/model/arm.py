@@ -17,8 +17,6 @@ Symbols for counting live in `newton_euler`; this module holds the numbers.
 from __future__ import annotations
 
 import math
-import os
-import tomllib
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -26,6 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InvalidInputError, shown
+from .tomlfile import read_toml
 
 __all__ = [
     "MAX_DOF",
@@ -134,27 +133,8 @@ def load_params(path: str | Path) -> PlanarArm:
         lengths = [5, 6, 5]
         gravity = 9.81
     """
-    if not isinstance(path, (str, os.PathLike)) or not str(path).strip():
-        raise InvalidInputError(f"parameter file: no file name given ({path!r})")
+    data = read_toml(path, "parameter file")
     path = Path(path)
-    try:
-        # A parameter file is small and regular: a FIFO would block, /dev/zero never end.
-        if path.exists() and not path.is_dir() and not path.is_file():
-            raise InvalidInputError(f"parameter file {path} is not a regular file")
-        if path.is_file() and path.stat().st_size > MAX_PARAMS_BYTES:
-            raise InvalidInputError(f"parameter file {path} is larger than {MAX_PARAMS_BYTES} bytes")
-        with path.open("rb") as fh:
-            data = tomllib.load(fh)
-    except FileNotFoundError:
-        raise InvalidInputError(f"parameter file not found: {path}") from None
-    except IsADirectoryError:
-        raise InvalidInputError(f"parameter file is a directory: {path}") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise InvalidInputError(f"parameter file {path} is not valid TOML: {exc}") from None
-    except UnicodeDecodeError:
-        raise InvalidInputError(f"parameter file {path} is not valid TOML: not UTF-8 text") from None
-    except OSError as exc:
-        raise InvalidInputError(f"cannot read parameter file {path}: {exc.strerror}") from None
     unknown = set(data) - {"masses", "lengths", "gravity"}
     if unknown:
         raise InvalidInputError(f"parameter file {path}: unknown keys {sorted(unknown)}")
@@ -176,15 +156,26 @@ def _is_number(x) -> bool:
 
 
 def check_vector(name: str, x, dof: int) -> list[float]:
-    """`x` as a list of `dof` floats: one number per joint, a flat sequence. NaN passes and
-    propagates, as in numpy (a simulation reports it as divergence); an infinity is refused
-    (sin and cos of it are undefined)."""
+    """`x` as a list of `dof` finite floats: one real number per joint, a flat sequence.
+
+    The one rule of the public API for state vectors (and every other per-joint vector it takes):
+    NaN and infinity are both refused with `InvalidInputError` (sin and cos of an infinity are
+    undefined, and a NaN would only come back as NaN torques). So are complex numbers, booleans,
+    text, and numpy arrays of any dtype but integers and floats (an object array included). The
+    simulation does not pass through here: its integrator reports a state that turns non-finite
+    as divergence.
+    """
+    if isinstance(x, np.ndarray) and x.dtype.kind not in "iuf":
+        raise InvalidInputError(f"{name} must be real numbers, got an array of dtype {x.dtype}")
     try:
+        raw = np.asarray(x)
+        if raw.dtype.kind not in "iufO":  # complex, bool, str, bytes, dates
+            raise TypeError
         arr = np.asarray(x, dtype=float)
     except (TypeError, ValueError, OverflowError):
-        raise InvalidInputError(f"{name} must be {dof} numbers, got {x!r}") from None
+        raise InvalidInputError(f"{name} must be {dof} real numbers, got {shown(x)}") from None
     if arr.ndim > 1 or arr.size != dof:
         raise InvalidInputError(f"{name} must have {dof} entries, got shape {arr.shape}")
-    if np.isinf(arr).any():
-        raise InvalidInputError(f"{name} has an infinite entry")
+    if not np.isfinite(arr).all():
+        raise InvalidInputError(f"{name} has a non-finite entry (NaN or infinity): {shown(arr.tolist())}")
     return arr.reshape(-1).tolist()

@@ -30,7 +30,6 @@ from __future__ import annotations
 
 import math
 import os
-import tomllib
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
@@ -38,6 +37,7 @@ import numpy as np
 
 from ..errors import InvalidInputError, shown
 from .chain import STANDARD_GRAVITY_VECTOR, Chain, Joint, rot_x, rot_z
+from .tomlfile import read_toml
 
 __all__ = ["CONVENTIONS", "chain_from_dh", "load_dh_toml"]
 
@@ -159,28 +159,8 @@ def load_dh_toml(path: str | os.PathLike) -> Chain:
         theta = 0.0
         mass = 1.0                     # optional, as com, inertia, viscous, coulomb, armature
     """
-    if not isinstance(path, (str, os.PathLike)) or not str(path).strip():
-        raise InvalidInputError(f"DH file: no file name given ({path!r})")
+    data = read_toml(path, "DH file")
     path = Path(path)
-    try:
-        if path.exists() and not path.is_dir() and not path.is_file():
-            raise InvalidInputError(f"DH file {path} is not a regular file")
-        if path.is_file() and path.stat().st_size > _MAX_BYTES:
-            raise InvalidInputError(f"DH file {path} is larger than {_MAX_BYTES} bytes")
-        with path.open("rb") as fh:
-            data = tomllib.load(fh)
-    except FileNotFoundError:
-        raise InvalidInputError(f"DH file not found: {path}") from None
-    except IsADirectoryError:
-        raise InvalidInputError(f"DH file is a directory: {path}") from None
-    except RecursionError:
-        raise InvalidInputError(f"DH file {path} is nested too deeply") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise InvalidInputError(f"DH file {path} is not valid TOML: {exc}") from None
-    except UnicodeDecodeError:
-        raise InvalidInputError(f"DH file {path} is not valid TOML: not UTF-8 text") from None
-    except OSError as exc:
-        raise InvalidInputError(f"cannot read DH file {path}: {exc.strerror}") from None
     unknown = sorted(set(data) - {"name", "convention", "gravity", "joint"})
     if unknown:
         raise InvalidInputError(f"DH file {path}: unknown keys {unknown}")

@@ -1,0 +1,38 @@
+"""Ctrl-C and SIGTERM as one KeyboardInterrupt, and the one line that ends an interrupted run.
+
+Used by the console entry point (`opcount.entry`, before the slow imports) and by the command
+line itself; it imports nothing of opcount, so any stage may rely on it.
+"""
+
+from __future__ import annotations
+
+import signal
+import sys
+
+__all__ = ["interrupted", "install_handlers"]
+
+_received = [signal.SIGINT]
+
+
+def _on_signal(signum, frame):
+    _received[0] = signum
+    for sig in (signal.SIGINT, signal.SIGTERM):  # a second Ctrl-C must not cut the clean-up short
+        signal.signal(sig, signal.SIG_IGN)
+    raise KeyboardInterrupt
+
+
+def install_handlers() -> None:
+    """SIGINT and SIGTERM raise KeyboardInterrupt (a signal ignored at start, e.g. under nohup, stays ignored)."""
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        if signal.getsignal(sig) is not signal.SIG_IGN:
+            signal.signal(sig, _on_signal)
+
+
+def interrupted() -> None:
+    """Print the one line and exit with 128 + the signal number."""
+    try:
+        sys.stderr.write("opcount: interrupted\n")
+        sys.stderr.flush()
+    except (OSError, ValueError):
+        pass
+    sys.exit(128 + _received[0])
