@@ -279,3 +279,15 @@ def test_dh_toml_missing_file(tmp_path):
     with pytest.raises(InvalidInputError) as exc:
         load_dh_toml(tmp_path / "none.toml")
     assert "not found" in one_line(exc)
+
+
+def test_urdf_loading_leaves_trimesh_importable_for_real():
+    # yourdfpy is imported over a bare trimesh package (opcount.model.urdf._yourdfpy); the real
+    # package must still import afterwards, in the same process.
+    import subprocess
+    import sys
+
+    code = ("from opcount.model.urdf import _yourdfpy\nimport sys\n_yourdfpy()\n"
+            "assert not any(m.split('.')[0] == 'trimesh' for m in sys.modules)\n"
+            "import trimesh\nassert hasattr(trimesh, 'Trimesh') and hasattr(trimesh.Trimesh, 'vertices')\n")
+    subprocess.run([sys.executable, "-c", code], check=True)

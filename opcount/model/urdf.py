@@ -16,8 +16,12 @@ leaf below the base). Along it:
 
 from __future__ import annotations
 
+import importlib
+import importlib.util
 import math
 import os
+import sys
+import types
 from pathlib import Path
 
 import numpy as np
@@ -32,8 +36,45 @@ _MOVING = {"revolute": "R", "continuous": "R", "prismatic": "P"}
 _MAX_BYTES = 16 << 20
 
 
+def _yourdfpy():
+    """yourdfpy, imported without running trimesh's package import (1.5 s of a 7-DOF analysis).
+
+    yourdfpy's element parser needs only ``trimesh.transformations`` (plain numpy); the rest of
+    trimesh serves meshes and scenes, which opcount never builds. So while yourdfpy is imported,
+    ``trimesh`` is a bare package over the real files whose capitalised names (used in yourdfpy's
+    annotations) are placeholders; afterwards every ``trimesh`` entry is taken out of
+    ``sys.modules`` again, so a later ``import trimesh`` anywhere gets the real package.
+    """
+    if "yourdfpy" in sys.modules or "trimesh" in sys.modules:
+        import yourdfpy
+
+        return yourdfpy
+    spec = importlib.util.find_spec("trimesh")
+    if spec is None or not spec.submodule_search_locations:
+        import yourdfpy
+
+        return yourdfpy
+    bare = types.ModuleType("trimesh")
+    bare.__path__ = list(spec.submodule_search_locations)
+
+    def placeholder(name: str):
+        if name[:1].isupper():
+            return type(name, (), {})
+        raise AttributeError(f"module 'trimesh' (bare, for yourdfpy) has no attribute {name!r}")
+
+    bare.__getattr__ = placeholder
+    sys.modules["trimesh"] = bare
+    try:
+        bare.transformations = importlib.import_module("trimesh.transformations")
+        import yourdfpy
+    finally:
+        for name in [m for m in sys.modules if m == "trimesh" or m.startswith("trimesh.")]:
+            del sys.modules[name]
+    return yourdfpy
+
+
 def _read_robot(path: Path):
-    import yourdfpy
+    yourdfpy = _yourdfpy()
 
     if not path.is_file():
         raise InvalidInputError(f"URDF file not found: {path}")
