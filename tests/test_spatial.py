@@ -155,15 +155,25 @@ def test_seven_dof_urdf_derives_fast():
 # --- random chains ----------------------------------------------------------------------------
 
 
+def _clear_of_snap(x: float, window: float = 1e-6) -> bool:
+    """True unless `x` (or its sine/cosine, for an angle) is near, but not at, 0 or +-1: values within
+    --snap (1e-9) of those are made exact on purpose, which would differ from Pinocchio's model."""
+    return all(abs(v - k) == 0 or abs(v - k) > window for v in (x, math.sin(x), math.cos(x)) for k in (0, 1, -1))
+
+
+def _floats(lo, hi):
+    return st.floats(lo, hi).filter(_clear_of_snap)
+
+
 def dh_rows(data, n):
     rows = []
     for _ in range(n):
         rows.append(dict(
             type=data.draw(st.sampled_from("RP")),
-            alpha=data.draw(st.sampled_from([0.0, math.pi / 2, -math.pi / 2, math.pi]) | st.floats(-3.2, 3.2)),
-            a=data.draw(st.sampled_from([0.0]) | st.floats(-1, 1)),
-            d=data.draw(st.sampled_from([0.0]) | st.floats(-1, 1)),
-            theta=data.draw(st.sampled_from([0.0, math.pi / 2]) | st.floats(-3.2, 3.2)),
+            alpha=data.draw(st.sampled_from([0.0, math.pi / 2, -math.pi / 2, math.pi]) | _floats(-3.2, 3.2)),
+            a=data.draw(st.sampled_from([0.0]) | _floats(-1, 1)),
+            d=data.draw(st.sampled_from([0.0]) | _floats(-1, 1)),
+            theta=data.draw(st.sampled_from([0.0, math.pi / 2]) | _floats(-3.2, 3.2)),
         ))
     return rows
 
