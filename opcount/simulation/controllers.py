@@ -48,6 +48,7 @@ from ..dynamics.evaluate import compile_program, mass_matrix
 from ..dynamics.program import Program
 from ..errors import InvalidInputError, OpcountError
 from ..model.arm import PlanarArm
+from ..model.chain import Chain
 
 __all__ = [
     "CONTROLLERS",
@@ -115,7 +116,10 @@ def controller_cost(controller: str, dof: int, accounting: str = "paper",
     """The cost per sample of `controller` under `accounting` (see the module docstring).
 
     Counts include the control law (commanded accelerations u_j); sin/cos are not charged.
+    `dof` may be a `Chain`: then its spatial program's counts (`_chain_cost`).
     """
+    if isinstance(dof, Chain):
+        return _chain_cost(controller, dof, accounting, add_cost, mul_cost)[0]
     if controller not in CONTROLLERS + EXTRA_CONTROLLERS:
         raise InvalidInputError(f"unknown controller {controller!r}; choose from "
                                 f"{', '.join(CONTROLLERS + EXTRA_CONTROLLERS)}")
@@ -153,10 +157,49 @@ def controller_cost(controller: str, dof: int, accounting: str = "paper",
     return ControllerCost(controller, accounting, ops[k], costs[k], f"paper program DAG, joint {k + 1} (max)")
 
 
+@lru_cache(maxsize=64)
+def _chain_counts(chain: Chain, form: str):
+    from ..counting.forms import program_counts
+    from ..dynamics.spatial import derive_chain
+
+    d = derive_chain(chain, control_law=True)
+    return tuple(program_counts(d.program, form, d.sign_inputs))
+
+
+def _chain_cost(controller: str, chain: Chain, accounting: str, add_cost, mul_cost):
+    """(ControllerCost, joint costs or None) of a chain's controller, as for the planar arm:
+    ``paper`` inlined trees per joint and central the sum of them (C_Tc); ``honest`` cse per
+    joint and the shared central form. Only distributed, central and pid exist for a chain."""
+    if controller not in ("distributed", "central", "pid"):
+        raise InvalidInputError(f"controller {controller!r} is not available for a chain (the planar arm's "
+                                f"only); choose from distributed, central, pid")
+    if accounting not in ACCOUNTINGS:
+        raise InvalidInputError(f"unknown accounting {accounting!r}; choose from {', '.join(ACCOUNTINGS)}")
+    if controller == "pid":
+        unit = PID_OPS.cost(add_cost, mul_cost)
+        return (ControllerCost("pid", accounting, PID_OPS, unit, "one PID joint: 5 adds, 4 mults"),
+                (unit,) * chain.dof)
+    counts = _chain_counts(chain, "tree" if accounting == "paper" else "cse")
+    own = tuple(c.ops.cost(add_cost, mul_cost) for c in counts)
+    if controller == "distributed":
+        c, cost = _max_joint(counts, add_cost, mul_cost)
+        form = "tree" if accounting == "paper" else "cse"
+        return ControllerCost(controller, accounting, c.ops, cost, f"{form}, joint {c.label} (max)"), own
+    if accounting == "paper":
+        total = sum((c.ops for c in counts), OpCount(0, 0, 0))
+        return (ControllerCost(controller, accounting, total, total.cost(add_cost, mul_cost),
+                               "sum of the N tree joint costs (the paper's C_Tc)"), None)
+    (c,) = _chain_counts(chain, "central")
+    return (ControllerCost(controller, accounting, c.ops, c.ops.cost(add_cost, mul_cost),
+                           "central form, every quantity once"), None)
+
+
 def joint_costs(controller: str, dof: int, accounting: str = "paper", add_cost: float | int = 1,
                 mul_cost: float | int = 4) -> tuple | None:
     """Each joint processor's own cost per sample (None for a controller on one processor:
     central, recursive). The largest is `controller_cost`'s cost: it sets T_d."""
+    if isinstance(dof, Chain):
+        return _chain_cost(controller, dof, accounting, add_cost, mul_cost)[1]
     if controller in ("central", "recursive"):
         return None
     if controller == "pid":
@@ -427,7 +470,12 @@ def default_pid_gains(arm: PlanarArm, q_ref, kp) -> tuple[tuple[float, ...], tup
     """PID gains that put each joint's poles at -w three times, w = sqrt(kp_i), for a joint
     seen as an isolated inertia J_i = M_ii(q_ref) (what one tunes from the model at a nominal
     pose, then leaves fixed): kp = 3 J w^2, kv = 3 J w, ki = J w^3."""
-    M = mass_matrix(arm, q_ref)
+    if isinstance(arm, Chain):
+        from .chain import chain_mass_matrix
+
+        M = chain_mass_matrix(arm, q_ref)
+    else:
+        M = mass_matrix(arm, q_ref)
     out_p, out_v, out_i = [], [], []
     for i, k in enumerate(kp):
         if not (math.isfinite(k) and k >= 0):
@@ -490,6 +538,8 @@ def make_controller(name: str, arm: PlanarArm, kp, kv, pid_gains=None, backend: 
 
 
 def _make_controller(name: str, arm: PlanarArm, kp, kv, pid_gains, backend: str):
+    if isinstance(arm, Chain):
+        return _chain_controller(name, arm, kp, kv, pid_gains, backend)
     if name == "pid":
         if pid_gains is None:
             raise InvalidInputError("pid needs gains (see default_pid_gains)")
@@ -513,3 +563,56 @@ def _make_controller(name: str, arm: PlanarArm, kp, kv, pid_gains, backend: str)
     part = "central" if name == "central" else "joints"
     law, reason = make_law(arm, "paper" if name == "paper" else "cse", kp, kv, backend, part)
     return ModelBasedController(name, law, name != "central", arm.dof), reason
+
+
+def _chain_controller(name: str, chain: Chain, kp, kv, pid_gains, backend: str):
+    """A chain's controller: its generated ``opc_central_control`` or ``opc_joint_<i>_control``
+    (compiled only as needed), or PID (stepped in Python; the plant stays in C)."""
+    from .chain import CHAIN_CONTROLLERS, chain_library, check_chain_backend
+
+    check_chain_backend(backend)
+    if name not in CHAIN_CONTROLLERS:
+        raise InvalidInputError(f"controller {name!r} is not available for a chain (the planar arm's only); "
+                                f"choose from {', '.join(CHAIN_CONTROLLERS)}")
+    if name == "pid":
+        if pid_gains is None:
+            raise InvalidInputError("pid needs gains (see default_pid_gains)")
+        return PIDController(*map(tuple, pid_gains)), None
+    compiled, params = chain_library(chain, "central" if name == "central" else "joints")
+    ffi, n = compiled.ffi, chain.dof
+    gains = ffi.new("opc_gains *", {"kp": [float(v) for v in kp], "kv": [float(v) for v in kv]})
+    inputs = ffi.new("opc_inputs *")
+    tau = ffi.new("double[]", n)
+
+    def fill(q, qd, q_des, qd_des, qdd_des):
+        inputs.q[0:n] = q
+        inputs.qd[0:n] = qd
+        inputs.q_des[0:n] = q_des
+        inputs.qd_des[0:n] = qd_des
+        inputs.qdd_des[0:n] = qdd_des
+
+    if name == "central":
+        fn = compiled.lib.opc_central_control
+
+        def central(q, qd, q_des, qd_des, qdd_des):
+            fill(q, qd, q_des, qd_des, qdd_des)
+            fn(params, gains, inputs, tau)
+            return ffi.unpack(tau, n)
+
+        def joint(i, *x):
+            return central(*x)[i - 1]
+
+        law = ControlLaw("cse", "c", joint, central, central, (compiled, params, gains, inputs, tau))
+    else:
+        functions = compiled.joint_functions
+
+        def joints(q, qd, q_des, qd_des, qdd_des):
+            fill(q, qd, q_des, qd_des, qdd_des)
+            return [f(params, gains, inputs) for f in functions]
+
+        def joint(i, *x):
+            fill(*x)
+            return functions[i - 1](params, gains, inputs)
+
+        law = ControlLaw("cse", "c", joint, joints, joints, (compiled, params, gains, inputs, tau))
+    return ModelBasedController(name, law, name != "central", n), None

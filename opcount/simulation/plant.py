@@ -286,15 +286,15 @@ def _c_library(dof: int):
     return ffi, lib
 
 
-def check_mass_matrix(arm: PlanarArm, q) -> None:
+def check_mass_matrix(arm: PlanarArm | None, q, M=None) -> None:
     """Raise `InvalidInputError` unless M(q) is finite and positive definite to double precision.
 
     Judged on M scaled to a unit diagonal (the plant's Cholesky solve is exact to scaling, so one
     huge mass is harmless): its smallest eigenvalue must exceed N eps times its largest (numpy's
     rank tolerance), and the diagonal must be normal. Otherwise the solve (and the PID rates'
-    M^-1) would fail or return noise."""
+    M^-1) would fail or return noise. `M` given (a chain's): that matrix is judged."""
     with np.errstate(all="ignore"):
-        M = mass_matrix(arm, q)
+        M = mass_matrix(arm, q) if M is None else np.asarray(M, dtype=float)
         if not np.isfinite(M).all():
             raise InvalidInputError("the mass matrix of this arm overflows double precision: "
                                     "masses/lengths too large")

@@ -45,6 +45,7 @@ import pandas as pd
 from ..analysis.analyze import check_cost_weight
 from ..errors import InvalidInputError
 from ..model.arm import PlanarArm
+from ..model.chain import Chain
 from .controllers import (
     ACCOUNTINGS,
     CONTROLLERS,
@@ -56,7 +57,8 @@ from .controllers import (
     make_controller,
 )
 from .plant import BACKENDS, check_mass_matrix, make_plant
-from .trajectory import MAX_ANGLE, SinusoidalTrajectory, default_trajectory, per_joint
+from .chain import CHAIN_CONTROLLERS
+from .trajectory import MAX_ANGLE, SinusoidalTrajectory, chain_trajectory, default_trajectory, per_joint
 
 __all__ = [
     "DEFAULT_KP",
@@ -154,8 +156,8 @@ class Scenario:
     pid_gains: tuple[tuple[float, ...], tuple[float, ...], tuple[float, ...]] | None = None
 
     def __post_init__(self) -> None:
-        if not isinstance(self.arm, PlanarArm):
-            raise InvalidInputError(f"arm must be a PlanarArm, got {self.arm!r}")
+        if not isinstance(self.arm, (PlanarArm, Chain)):
+            raise InvalidInputError(f"arm must be a PlanarArm or a Chain, got {self.arm!r}")
         if not isinstance(self.trajectory, SinusoidalTrajectory):
             raise InvalidInputError(f"trajectory must be a SinusoidalTrajectory, got {self.trajectory!r}")
         n = self.arm.dof
@@ -206,12 +208,14 @@ def default_scenario(arm: PlanarArm | None = None, duration: float = DEFAULT_DUR
     from ..model.arm import default_arm
 
     arm = default_arm(3) if arm is None else arm
-    if not isinstance(arm, PlanarArm):
-        raise InvalidInputError(f"arm must be a PlanarArm, got {arm!r}")
+    if not isinstance(arm, (PlanarArm, Chain)):
+        raise InvalidInputError(f"arm must be a PlanarArm or a Chain, got {arm!r}")
     kp = per_joint("kp", kp, arm.dof)
     _check_gains("gains kp and kv", kp=kp)  # before the square root below
     kv = tuple(2 * math.sqrt(k) for k in kp) if kv is None else per_joint("kv", kv, arm.dof)
-    return Scenario(arm, trajectory or default_trajectory(arm.dof), duration, kp, kv,
+    if trajectory is None:
+        trajectory = chain_trajectory(arm.dof) if isinstance(arm, Chain) else default_trajectory(arm.dof)
+    return Scenario(arm, trajectory, duration, kp, kv,
                     per_joint("initial error", initial_error, arm.dof),
                     per_joint("initial rate error", initial_rate_error, arm.dof), pid_gains)
 
@@ -262,8 +266,8 @@ class Timing:
         for name, value in fields.items():
             object.__setattr__(self, name, value)
 
-    def resolve(self, controller: str, dof: int) -> tuple[float, float, float | int, str]:
-        """(T_s, T_d, cost, basis of the cost) for `controller`."""
+    def resolve(self, controller: str, dof) -> tuple[float, float, float | int, str]:
+        """(T_s, T_d, cost, basis of the cost) for `controller` on the `dof`-R arm or a `Chain`."""
         c = controller_cost(controller, dof, self.accounting, self.add_cost, self.mul_cost)
         td = c.cost * self.time_per_unit if self.td is None else self.td
         if controller == "recursive" and self.td is None:
@@ -381,7 +385,7 @@ class SimulationResult:
         t = self.timing
         for r in self.runs:
             rms, mx = r.rms_error(), r.max_error()
-            own = joint_costs(r.controller, self.scenario.arm.dof, t.accounting, t.add_cost, t.mul_cost)
+            own = joint_costs(r.controller, _model(self.scenario), t.accounting, t.add_cost, t.mul_cost)
             base = dict(controller=r.controller, ts_ms=round(r.ts * 1e3, 12), td_ms=round(r.td * 1e3, 12),
                         cost=r.cost)
             status = "ok" if r.diverged is None else "diverged"
@@ -437,9 +441,13 @@ class SimulationResult:
                 "wall_time": r.wall_time, "plant_step": r.plant_step,
             })
         t = s.trajectory
+        if isinstance(s.arm, Chain):
+            arm = {"chain": s.arm.name, "joints": [j.name for j in s.arm.joints], "gravity": list(s.arm.gravity)}
+        else:
+            arm = {"masses": list(s.arm.masses), "lengths": list(s.arm.lengths), "gravity": s.arm.gravity}
         return {
             **self.summary(),
-            "arm": {"masses": list(s.arm.masses), "lengths": list(s.arm.lengths), "gravity": s.arm.gravity},
+            "arm": arm,
             "trajectory": {"amplitude": list(t.amplitude), "frequency": list(t.frequency),
                            "phase": list(t.phase), "offset": list(t.offset)},
             "kp": list(s.kp), "kv": list(s.kv), "initial_error": list(s.initial_error),
@@ -621,7 +629,12 @@ def simulate(scenario: Scenario, controllers: Sequence[str] = CONTROLLERS, timin
                                                               divergence_limit)
     arm = scenario.arm
     timings, steps, pid_gains = _check_all(scenario, controllers, timing, plant_step)
-    plant = make_plant(arm, backend)
+    if isinstance(arm, Chain):
+        from .chain import make_chain_plant
+
+        plant = make_chain_plant(arm, backend)
+    else:
+        plant = make_plant(arm, backend)
     notes = []
     if plant.backend != "c" and backend == "auto":
         notes.append(f"the plant's C could not be used ({plant.fallback or 'no working C compiler'}); "
@@ -669,6 +682,10 @@ def _check_inputs(scenario, controllers, timing, plant_step, backend, divergence
         names = (controllers,) if isinstance(controllers, str) else tuple(controllers)
     except TypeError:
         raise InvalidInputError(f"controllers must be a sequence of names, got {controllers!r}") from None
+    if isinstance(scenario.arm, Chain):
+        from .chain import check_chain_backend
+
+        check_chain_backend(backend)
     check_build(names, scenario.arm.dof, backend)
     return names, _time("plant step", plant_step, positive=True), limit
 
@@ -691,18 +708,33 @@ def _check_all(scenario: Scenario, controllers: Sequence[str], timing: Timing, p
     allocated or run: ({name: (T_s, T_d, cost, basis)}, {name: plant step}, PID gains or None)."""
     if not controllers:
         raise InvalidInputError("no controller to simulate")
+    chain = isinstance(scenario.arm, Chain)
     for name in controllers:
+        if chain and name not in CHAIN_CONTROLLERS:
+            raise InvalidInputError(f"controller {name!r} is not available for a chain (the planar arm's only); "
+                                    f"choose from {', '.join(CHAIN_CONTROLLERS)}")
         if name not in CONTROLLERS + EXTRA_CONTROLLERS:
             raise InvalidInputError(f"unknown controller {name!r}; choose from "
                                     f"{', '.join(CONTROLLERS + EXTRA_CONTROLLERS)}")
     plant_step = _time("plant step", plant_step, positive=True)
-    check_mass_matrix(scenario.arm, scenario.initial_state()[:scenario.arm.dof])  # before M^-1 below
+    q0 = scenario.initial_state()[:scenario.arm.dof]
+    if isinstance(scenario.arm, Chain):  # its generated opc_mass_matrix (this compiles central.c once)
+        from .chain import chain_mass_matrix
+
+        check_mass_matrix(None, q0, chain_mass_matrix(scenario.arm, q0))
+    else:
+        check_mass_matrix(scenario.arm, q0)  # before M^-1 below
     pid_gains = scenario.resolved_pid_gains() if "pid" in controllers else None
-    timings = {name: timing.resolve(name, scenario.arm.dof) for name in dict.fromkeys(controllers)}
+    timings = {name: timing.resolve(name, _model(scenario)) for name in dict.fromkeys(controllers)}
     steps = {name: _plant_step(name, scenario, pid_gains, plant_step) for name in timings}
     for name, (ts, *_) in timings.items():
         check_work(name, scenario, ts, steps[name], plant_step)
     return timings, steps, pid_gains
+
+
+def _model(scenario: Scenario):
+    """What the costs are counted on: the chain, or the planar arm's N."""
+    return scenario.arm if isinstance(scenario.arm, Chain) else scenario.arm.dof
 
 
 def _plant_step(name: str, scenario: Scenario, pid_gains, plant_step: float) -> float:
@@ -722,7 +754,13 @@ def _fastest_rate(name: str, scenario: Scenario, pid_gains) -> float:
         return max(1.0, *scenario.kv, *(math.sqrt(k) for k in scenario.kp))
     from ..dynamics.evaluate import mass_matrix
 
-    inv = np.diag(np.linalg.inv(mass_matrix(scenario.arm, scenario.initial_state()[:scenario.arm.dof])))
+    q0 = scenario.initial_state()[:scenario.arm.dof]
+    if isinstance(scenario.arm, Chain):
+        from .chain import chain_mass_matrix
+
+        inv = np.diag(np.linalg.inv(chain_mass_matrix(scenario.arm, q0)))
+    else:
+        inv = np.diag(np.linalg.inv(mass_matrix(scenario.arm, q0)))
     kp, kv, _ = pid_gains
     return max(1.0, *(v * m for v, m in zip(kv, inv)), *(math.sqrt(k * m) for k, m in zip(kp, inv)))
 
@@ -758,11 +796,12 @@ def _comparison_notes(result: SimulationResult) -> tuple[str, ...]:
         return f"{name} T_d = {r.td * 1e3:.4g} ms, RMS error {'diverged' if rms is None else f'{rms:.4g} rad'}"
 
     dof = result.scenario.arm.dof
+    model = _model(result.scenario)
     t = result.timing
     for r in result.runs:
         if r.diverged:
             out.append(f"{r.controller} diverged: {r.diverged}" + _divergence_hint(result, r))
-        own = joint_costs(r.controller, dof, t.accounting, t.add_cost, t.mul_cost)
+        own = joint_costs(r.controller, model, t.accounting, t.add_cost, t.mul_cost)
         if own is not None and len(set(own)) > 1 and t.td is None:
             k = max(range(dof), key=own.__getitem__)
             out.append(f"{r.controller}: joint {k + 1} (cost {own[k]}, the largest) sets T_d = {r.td * 1e3:.4g} ms "

@@ -28,6 +28,9 @@ __all__ = [
     "DEFAULT_OFFSET",
     "SinusoidalTrajectory",
     "default_trajectory",
+    "chain_trajectory",
+    "CHAIN_AMPLITUDE",
+    "CHAIN_OFFSET",
     "per_joint",
     "MAX_ANGLE",
     "MAX_FREQUENCY",
@@ -125,3 +128,17 @@ def default_trajectory(dof: int, amplitude=DEFAULT_AMPLITUDE, frequency=DEFAULT_
         per_joint("amplitude", amplitude, dof), per_joint("frequency", frequency, dof),
         per_joint("phase", phase, dof), per_joint("offset", offset, dof),
     )
+
+
+#: A chain's default motion (`chain_trajectory`): small, slow swings about a bent pose.
+CHAIN_AMPLITUDE = 0.2  # rad
+CHAIN_OFFSET = 0.3  # rad
+
+
+def chain_trajectory(dof: int, amplitude=CHAIN_AMPLITUDE, frequency=DEFAULT_FREQUENCY,
+                     phase=DEFAULT_PHASE, offset=CHAIN_OFFSET) -> SinusoidalTrajectory:
+    """The default motion of a URDF/DH chain: 0.3 + 0.2 sin(2 pi 0.2 t) rad on every joint.
+    opcount's chain model keeps no joint limits, so the pose is fixed, not mid-range of limits:
+    0.3 rad bends every joint away from the zero pose (a stretched UR5), and 0.2 rad at 0.2 Hz
+    asks at most 0.25 rad/s and 0.32 rad/s^2: a motion any arm's joints can do."""
+    return default_trajectory(dof, amplitude, frequency, phase, offset)
