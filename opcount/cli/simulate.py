@@ -9,6 +9,7 @@ import click
 from ..errors import InvalidInputError
 from ..export import check_distinct_outputs, check_writable
 from ..plots.figure import check_plot_path
+from .chain_options import chain_from_options, chain_options
 from .options import (
     arm_from_options,
     arm_options,
@@ -25,6 +26,7 @@ __all__ = ["command"]
 # The simulation core (numpy, cffi, the compiled controllers) and matplotlib are imported
 # inside the command: every `opcount` invocation loads this module.
 _CONTROLLERS = ("distributed", "central", "pid", "paper")
+_CHAIN_CONTROLLERS = ("distributed", "central", "pid")  # opcount.simulation.chain.CHAIN_CONTROLLERS
 
 
 def _number(ctx, param, value):
@@ -77,8 +79,9 @@ def _vec(name, help_text):
 @click.option("--controller", "-c", "controllers", type=click.Choice([*_CONTROLLERS, "recursive"]), multiple=True,
               help="Controller to run; repeat for several (default: all four; 'recursive' on request).")
 @_num("--duration", "10", "Simulated time in s.")
-@click.option("--accounting", type=click.Choice(["paper", "honest"]), default="paper", show_default=True,
-              help="paper: tree per joint, central pays the sum (C_Tc); honest: cse per joint vs central form.")
+@click.option("--accounting", type=click.Choice(["paper", "honest"]), default=None,
+              help="paper: tree per joint, central pays the sum (C_Tc); honest: cse per joint vs central form "
+                   "(default: paper for the planar arm, honest for --urdf/--dh).")
 @_num("--time-per-unit", "1e-6", "Seconds per cost unit: T_d = cost x this (unless --td).")
 @_num("--ts", None, "Sampling period T_s in s for every controller (default: T_s = T_d).")
 @_num("--td", None, "Computation delay T_d in s for every controller (default: from the cost).")
@@ -109,21 +112,45 @@ def _vec(name, help_text):
 @click.option("--sweep-time-per-unit", "sweep", type=str, callback=_positive_list, default=None,
               help="Comma-separated times per unit: one run each, RMS error against the delay.")
 @output_options
+@chain_options
 def command(dof, masses, lengths, gravity, params, controllers, duration, accounting, time_per_unit, ts, td,
             hop_latency, add_cost, mul_cost, kp, kv, amplitude, frequency, phase, offset, initial_error,
             initial_rate_error, pid_kp, pid_kv, pid_ki, plant_step, backend, divergence_limit, csv_path, csv_step,
-            plot_path, sweep, fmt, output):
+            plot_path, sweep, fmt, output, urdf, dh_file, base, tip, snap, numeric_inertia, symbolic_geometry):
     """Simulate the arm under each controller, sampled every T_s, torques applied T_d later.
 
     Defaults: the paper's 3R arm, each joint following 0.5 sin(2 pi 0.2 t) rad for 10 s,
     kp = 100, kv = 20, T_d = cost x 1e-6 s (paper accounting), T_s = T_d.
+
+    With --urdf FILE or --dh FILE.toml: that serial chain, its plant the generated
+    opc_mass_matrix and opc_bias (Cholesky solve, RK4); controllers distributed, central and
+    pid; every joint following 0.3 + 0.2 sin(2 pi 0.2 t) rad; honest accounting by default.
     """
     from ..simulation import simulate as sim
-    from ..simulation.trajectory import default_trajectory
+    from ..simulation.trajectory import chain_trajectory, default_trajectory
 
     check_distinct_outputs(csv=csv_path, plot=plot_path, output=output)
-    arm = arm_from_options(dof, masses, lengths, gravity, params)
+    choice = chain_from_options(urdf, dh_file, base, tip, snap, numeric_inertia, symbolic_geometry)
+    if choice is not None:
+        if dof is not None or masses or lengths or params or gravity is not None:
+            raise click.UsageError("--dof, --masses, --lengths, --gravity and --params describe the planar arm; "
+                                   "drop them with --urdf/--dh")
+        if numeric_inertia or symbolic_geometry:
+            raise click.UsageError("simulate runs the chain's generated C with the file's values as run-time "
+                                   "parameters: --numeric-inertia and --symbolic-geometry do not apply")
+        bad = [c for c in controllers if c not in _CHAIN_CONTROLLERS]
+        if bad:
+            raise click.BadParameter(f"{bad[0]!r} is the planar arm's only; for a chain choose from "
+                                     f"{', '.join(_CHAIN_CONTROLLERS)}", param_hint="'--controller'")
+        if backend == "python":
+            raise click.BadParameter("a chain runs its generated C only; use auto or c", param_hint="'--backend'")
+        arm = choice.chain
+    else:
+        arm = arm_from_options(dof, masses, lengths, gravity, params)
+    chain = choice is not None
+    accounting = accounting or ("honest" if chain else "paper")
     n = arm.dof
+    label = f"{arm.name} ({n} joints)" if chain else f"{n}R arm"
     if csv_step < 0:
         raise click.BadParameter("must be >= 0", param_hint="--csv-step")
     if sweep is not None and csv_path is not None:
@@ -134,7 +161,7 @@ def command(dof, masses, lengths, gravity, params, controllers, duration, accoun
             raise click.UsageError("give all of --pid-kp, --pid-kv and --pid-ki, or none")
         pid = (pid_kp, pid_kv, pid_ki)
     given = lambda **kw: {k: v for k, v in kw.items() if v is not None}  # noqa: E731
-    trajectory = default_trajectory(n, **given(amplitude=amplitude, frequency=frequency, phase=phase,
+    trajectory = (chain_trajectory if chain else default_trajectory)(n, **given(amplitude=amplitude, frequency=frequency, phase=phase,
                                                offset=offset))
     scenario = sim.default_scenario(arm, duration, trajectory=trajectory, pid_gains=pid, kv=kv,
                                     **given(kp=kp, initial_error=initial_error,
@@ -142,11 +169,11 @@ def command(dof, masses, lengths, gravity, params, controllers, duration, accoun
     if hop_latency < 0:
         raise click.BadParameter(f"must be >= 0, got {hop_latency:g}", param_hint="'--hop-latency'")
     timing = sim.Timing(accounting, time_per_unit, ts, td, add_cost, mul_cost, hop_latency)
-    names = tuple(dict.fromkeys(controllers)) or _CONTROLLERS
+    names = tuple(dict.fromkeys(controllers)) or (_CHAIN_CONTROLLERS if chain else _CONTROLLERS)
     if sweep is not None:
         result = sim.sweep_time_per_unit(scenario, sweep, names, timing, plant_step, backend, divergence_limit,
                                          progress=track)
-        title = f"opcount simulate: {n}R arm, RMS error against the delay, accounting '{accounting}'"
+        title = f"opcount simulate: {label}, RMS error against the delay, accounting '{accounting}'"
         if plot_path is not None:
             from ..plots.simulation import save_figure, sweep_figure
 
@@ -163,6 +190,6 @@ def command(dof, masses, lengths, gravity, params, controllers, duration, accoun
         from ..plots.simulation import save_figure, tracking_figure
 
         note(f"wrote {save_figure(tracking_figure(result), plot_path) or plot_path}")
-    title = f"opcount simulate: {n}R arm, {duration:g} s, accounting '{accounting}'"
+    title = f"opcount simulate: {label}, {duration:g} s, accounting '{accounting}'"
     emit(result.to_pandas(), result.to_dict(), fmt, output, result.summary(), result.notes, title)
 
