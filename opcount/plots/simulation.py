@@ -101,7 +101,7 @@ def tracking_figure(result, step: float = 0.0, max_points: int = MAX_POINTS):
     handles.append(Line2D([], [], color="black", ls="--", lw=1.0, label="desired"))
     legend_outside(fig, handles, title="controller")
     s = result.scenario
-    fig.suptitle(f"{n}R arm, {s.duration:g} s, accounting '{result.timing.accounting}': tracking error per joint",
+    fig.suptitle(f"{_arm_label(s.arm)}, {s.duration:g} s, accounting '{result.timing.accounting}': tracking error per joint",
                  fontsize=10)
     return fig
 
@@ -163,6 +163,12 @@ def sweep_figure(sweep):
     if any_diverged:
         handles.append(Line2D([], [], color="black", marker="x", ls="", ms=9, label="diverged"))
     legend_outside(fig, handles, title="controller")
-    fig.suptitle(f"{sweep.scenario.arm.dof}R arm, accounting '{sweep.timing.accounting}'"
+    fig.suptitle(f"{_arm_label(sweep.scenario.arm)}, accounting '{sweep.timing.accounting}'"
                  + (" (x: diverged)" if any_diverged else ""), fontsize=10)
     return fig
+
+
+def _arm_label(arm) -> str:
+    """``3R arm``, or a chain's name and joint count (a chain has a ``joints`` tuple)."""
+    joints = getattr(arm, "joints", None)
+    return f"{arm.name} ({len(joints)} joints)" if joints is not None else f"{arm.dof}R arm"
