@@ -153,7 +153,6 @@ def test_panda_defaults_track_without_tuning():
     assert result.rms("pid") < 0.05
     # the plant is the chain's: Pinocchio's aba on the same chain (fingers dropped, as opcount does)
     model = pin_from_chain(chain)
-    model.damping = np.array([j.viscous for j in chain.joints])
     q = np.full(7, 0.3)
     qd = np.linspace(-1, 1, 7)
     tau = np.linspace(5, -5, 7)

@@ -161,8 +161,8 @@ def command(dof, masses, lengths, gravity, params, controllers, duration, accoun
             raise click.UsageError("give all of --pid-kp, --pid-kv and --pid-ki, or none")
         pid = (pid_kp, pid_kv, pid_ki)
     given = lambda **kw: {k: v for k, v in kw.items() if v is not None}  # noqa: E731
-    trajectory = (chain_trajectory if chain else default_trajectory)(n, **given(amplitude=amplitude, frequency=frequency, phase=phase,
-                                               offset=offset))
+    make_trajectory = chain_trajectory if chain else default_trajectory
+    trajectory = make_trajectory(n, **given(amplitude=amplitude, frequency=frequency, phase=phase, offset=offset))
     scenario = sim.default_scenario(arm, duration, trajectory=trajectory, pid_gains=pid, kv=kv,
                                     **given(kp=kp, initial_error=initial_error,
                                             initial_rate_error=initial_rate_error))

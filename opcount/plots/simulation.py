@@ -101,8 +101,8 @@ def tracking_figure(result, step: float = 0.0, max_points: int = MAX_POINTS):
     handles.append(Line2D([], [], color="black", ls="--", lw=1.0, label="desired"))
     legend_outside(fig, handles, title="controller")
     s = result.scenario
-    fig.suptitle(f"{_arm_label(s.arm)}, {s.duration:g} s, accounting '{result.timing.accounting}': tracking error per joint",
-                 fontsize=10)
+    fig.suptitle(f"{_arm_label(s.arm)}, {s.duration:g} s, accounting '{result.timing.accounting}': "
+                 "tracking error per joint", fontsize=10)
     return fig
 
 

@@ -46,6 +46,7 @@ from ..analysis.analyze import check_cost_weight
 from ..errors import InvalidInputError
 from ..model.arm import PlanarArm
 from ..model.chain import Chain
+from .chain import CHAIN_CONTROLLERS
 from .controllers import (
     ACCOUNTINGS,
     CONTROLLERS,
@@ -57,7 +58,6 @@ from .controllers import (
     make_controller,
 )
 from .plant import BACKENDS, check_mass_matrix, make_plant
-from .chain import CHAIN_CONTROLLERS
 from .trajectory import MAX_ANGLE, SinusoidalTrajectory, chain_trajectory, default_trajectory, per_joint
 
 __all__ = [
