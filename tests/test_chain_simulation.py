@@ -190,3 +190,22 @@ def test_cli_bad_input_one_line(args, message):
     assert done.exit_code == 2
     lines = done.output.strip().splitlines()
     assert len(lines) == 1 and message in lines[0], done.output
+
+
+def test_chain_pid_loop_in_c_equals_the_python_loop(ur5):
+    from dataclasses import replace
+
+    from opcount.simulation import simulate as sim
+    from opcount.simulation.controllers import make_controller
+
+    chain, _ = ur5
+    scenario = default_scenario(chain, duration=0.05, initial_error=0.02)
+    plant = make_chain_plant(chain)
+    pid, _ = make_controller("pid", chain, scenario.kp, scenario.kv, scenario.resolved_pid_gains())
+    assert pid.backend == "c"
+    ts = td = 21e-6
+    c_run = sim._run(pid, plant, scenario, ts, td, 1e-4, 10.0, None)
+    py_run = sim._run(replace(pid, backend="python"), plant, scenario, ts, td, 1e-4, 10.0, None)
+    np.testing.assert_allclose(c_run[0], py_run[0], rtol=0, atol=1e-15)
+    np.testing.assert_allclose(c_run[1], py_run[1], rtol=0, atol=1e-12)
+    assert c_run[3] is None and py_run[3] is None and c_run[4] == py_run[4]

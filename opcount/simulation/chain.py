@@ -8,7 +8,8 @@ Everything is the chain's generated C (`opcount.codegen.chain.generate_chain`, f
       qdd = M(q)^-1 (tau - h(q, qd))      h = C(q, qd) qd + G(q) (+ friction where modelled)
 
 * ``central``: ``opc_central_control``; ``distributed``: ``opc_joint_<i>_control``, one call per
-  joint (the joint files are compiled only when asked for).
+  joint (the joint files are compiled only when asked for);
+* ``pid``: the planar arm's C loop (`pidloop.pid_loop_text`), compiled into plant.c.
 
 The parameter struct is filled from the derivation's own values (`derive_chain(...).parameters`:
 mass, first moments, inertia about the joint frame's origin, gravity). A library is built once per
@@ -31,6 +32,7 @@ from ..codegen.printer import chain_parameter_names
 from ..dynamics.spatial import derive_chain
 from ..errors import InvalidInputError, OpcountError
 from ..model.chain import Chain
+from .pidloop import pid_loop_cdef, pid_loop_text
 from .plant import solve_rk4_source
 
 __all__ = ["CHAIN_CONTROLLERS", "ChainPlant", "chain_library", "make_chain_plant", "chain_mass_matrix",
@@ -47,6 +49,7 @@ _FILL = """    double Mf[N * N], L[N][N], b[N];
         for (i = j; i < N; ++i) L[i][j] = Mf[i * N + j];   /* lower triangle of M */
 """
 
+_DECL = "const opc_arm_params *p"
 _PLANT_CDEF = """
 int opc_plant_accel(const opc_arm_params *p, const double *x, const double *tau, double *qdd);
 int opc_plant_rk4(const opc_arm_params *p, double *x, const double *tau, double h, int nsteps, double *trace);
@@ -55,9 +58,11 @@ int opc_plant_rk4(const opc_arm_params *p, double *x, const double *tau, double 
 
 def plant_source() -> str:
     """plant.c of a generated chain folder: M and h from central.c, the shared solve and RK4."""
-    solve = solve_rk4_source("const opc_arm_params *p", "p", _FILL)
-    return ("/* Plant of a generated chain: opc_mass_matrix, opc_bias, Cholesky solve, RK4 (opcount). */\n"
-            '#include <math.h>\n#include <string.h>\n#include "opcount_arm.h"\n#define N OPC_DOF\n\n' + solve)
+    solve = solve_rk4_source(_DECL, "p", _FILL)
+    return ("/* Plant of a generated chain: opc_mass_matrix, opc_bias, Cholesky solve, RK4, and the PID\n"
+            "   closed loop on it (opcount.simulation.pidloop). */\n"
+            '#include <math.h>\n#include <string.h>\n#include "opcount_arm.h"\n#define N OPC_DOF\n\n'
+            + solve + pid_loop_text(_DECL, "p"))
 
 
 def check_chain_backend(backend: str) -> None:
@@ -93,7 +98,7 @@ def chain_library(chain: Chain, part: str) -> tuple[CompiledArm, Any]:
             sources = sorted((n for n in code.files if n.startswith("joint_") and n.endswith(".c")),
                              key=lambda n: int(n[6:-2])) + [TRIG_SOURCE]
         library = compile_folder(src, Path(work.name) / "libchain.so", sources=sources)
-        cdef = _declarations(src) + (_PLANT_CDEF if part == "central" else "")
+        cdef = _declarations(src) + (_PLANT_CDEF + pid_loop_cdef(_DECL, chain.dof) if part == "central" else "")
         compiled = CompiledArm(library, cdef, work)
     return compiled, _parameters(compiled, chain)
 
@@ -128,6 +133,11 @@ class ChainPlant:
     @property
     def dof(self) -> int:
         return self.chain.dof
+
+    def pid_loop(self):
+        """``(ffi, lib, (params,))`` for `pidloop.run_pid_loop`: the PID loop compiled with this plant."""
+        compiled, params = self._handle
+        return compiled.ffi, compiled.lib, (params,)
 
     def mass_matrix(self, q) -> np.ndarray:
         compiled, params = self._handle

@@ -567,7 +567,7 @@ def _make_controller(name: str, arm: PlanarArm, kp, kv, pid_gains, backend: str)
 
 def _chain_controller(name: str, chain: Chain, kp, kv, pid_gains, backend: str):
     """A chain's controller: its generated ``opc_central_control`` or ``opc_joint_<i>_control``
-    (compiled only as needed), or PID (stepped in Python; the plant stays in C)."""
+    (compiled only as needed), or PID (its whole loop in C with the plant: `pidloop`)."""
     from .chain import CHAIN_CONTROLLERS, chain_library, check_chain_backend
 
     check_chain_backend(backend)
@@ -577,7 +577,8 @@ def _chain_controller(name: str, chain: Chain, kp, kv, pid_gains, backend: str):
     if name == "pid":
         if pid_gains is None:
             raise InvalidInputError("pid needs gains (see default_pid_gains)")
-        return PIDController(*map(tuple, pid_gains)), None
+        chain_library(chain, "central")  # its C loop is in the plant's library (built here if not yet)
+        return PIDController(*map(tuple, pid_gains), backend="c"), None
     compiled, params = chain_library(chain, "central" if name == "central" else "joints")
     ffi, n = compiled.ffi, chain.dof
     gains = ffi.new("opc_gains *", {"kp": [float(v) for v in kp], "kv": [float(v) for v in kv]})

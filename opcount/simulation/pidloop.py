@@ -30,7 +30,7 @@ from ..codegen.build import BuildError
 from ..errors import OpcountError
 from .plant import compile_shared, plant_c_source
 
-__all__ = ["CHUNK", "pid_loop_source", "load_pid_loop", "run_pid_loop"]
+__all__ = ["CHUNK", "pid_loop_source", "pid_loop_text", "pid_loop_cdef", "load_pid_loop", "run_pid_loop"]
 
 #: Samples per C call; also the chunk in which the desired motion is sampled (as in `simulate._run`).
 CHUNK = 2048
@@ -40,10 +40,10 @@ typedef struct {
     double t, when;
     long row, k, head, count;
     int started;
-    double u[%(n)d], first[%(n)d], mem[%(n)d];
+    double u[%(n)s], first[%(n)s], mem[%(n)s];
 } opc_pid_state;
 
-int opc_pid_run(const double *m, const double *l, double g,
+int opc_pid_run(%(decl)s,
                 const double *kp, const double *kv, const double *ki,
                 double ts, double td, double duration, double eps, double h_max, double limit,
                 long samples, long k0, long k1, const double *q_des, const double *qd_des,
@@ -63,7 +63,7 @@ typedef struct {
 /* Samples k0 .. k1-1 of the loop (q_des, qd_des: (k1-k0) x N). Returns 0 (go on), 1 (error
    above limit at st->when), 2 (non-finite torque at st->when), 3 (state not finite at st->when),
    4 (a buffer too small: a bug). st->k counts the samples taken, the failing one included. */
-int opc_pid_run(const double *m, const double *l, double g,
+int opc_pid_run(%(decl)s,
                 const double *kp, const double *kv, const double *ki,
                 double ts, double td, double duration, double eps, double h_max, double limit,
                 long samples, long k0, long k1, const double *q_des, const double *qd_des,
@@ -95,7 +95,7 @@ int opc_pid_run(const double *m, const double *l, double g,
         }
         if (st->count == cap) return 4;
         {
-            long slot = (st->head + st->count) % cap;
+            long slot = (st->head + st->count) %% cap;
             pend_t[slot] = tk + td;
             memcpy(pend_u + slot * N, tau, sizeof tau);
             st->count += 1;
@@ -106,7 +106,7 @@ int opc_pid_run(const double *m, const double *l, double g,
             int bad;
             if (st->count && pend_t[st->head] <= t + eps) {
                 memcpy(st->u, pend_u + st->head * N, sizeof tau);
-                st->head = (st->head + 1) % cap;
+                st->head = (st->head + 1) %% cap;
                 st->count -= 1;
                 continue;
             }
@@ -115,7 +115,7 @@ int opc_pid_run(const double *m, const double *l, double g,
             if (steps == 0) steps = 1;
             h = (nxt - t) / (double)steps;
             if (st->row + steps > rows) return 4;
-            bad = opc_plant_rk4(m, l, g, x, st->u, h, (int)steps, trace + st->row * 2 * N);
+            bad = opc_plant_rk4(%(args)s, x, st->u, h, (int)steps, trace + st->row * 2 * N);
             if (bad >= 0) steps = bad + 1;
             for (s = 0; s < steps; ++s) {
                 times[st->row + s] = t + h * (double)(s + 1);
@@ -132,9 +132,23 @@ int opc_pid_run(const double *m, const double *l, double g,
 """
 
 
+_PLANAR = {"decl": "const double *m, const double *l, double g", "args": "m, l, g"}
+
+
+def pid_loop_text(decl: str, args: str) -> str:
+    """`opc_pid_run` for a plant whose ``opc_plant_rk4`` takes the parameters `decl` (passed on
+    as `args`); appended to that plant's C (the planar arm's, or a chain's plant.c)."""
+    return _LOOP % {"decl": decl, "args": args}
+
+
+def pid_loop_cdef(decl: str, n) -> str:
+    """The cffi declarations of `pid_loop_text` (`n`: the joint count, or ``OPC_DOF`` resolved)."""
+    return _CDEF % {"decl": decl, "n": n}
+
+
 def pid_loop_source(dof: int) -> str:
     """C source of the PID loop of the `dof`-R arm: the plant's source plus `opc_pid_run`."""
-    return plant_c_source(dof) + _LOOP
+    return plant_c_source(dof) + pid_loop_text(**_PLANAR)
 
 
 @lru_cache(maxsize=32)
@@ -144,7 +158,7 @@ def load_pid_loop(dof: int):
     import cffi
 
     ffi = cffi.FFI()
-    ffi.cdef(_CDEF % {"n": dof})
+    ffi.cdef(pid_loop_cdef(_PLANAR["decl"], dof))
     path = compile_shared(pid_loop_source(dof), f"opcount-pidloop-{dof}")
     try:
         lib = ffi.dlopen(str(path))
@@ -161,11 +175,21 @@ _FAILURES = {
 
 
 def run_pid_loop(controller, arm, trajectory, x0: np.ndarray, duration: float, ts: float, td: float,
-                 h_max: float, limit: float, samples: int, capacity: int, progress=None) -> tuple:
+                 h_max: float, limit: float, samples: int, capacity: int, progress=None, loop=None) -> tuple:
     """The loop of `simulate._run` for a `PIDController`, in C: returns (times, x, tau, diverged,
-    samples), exactly what `_run` returns. `progress(iterable, total)` wraps the chunks."""
-    ffi, lib = load_pid_loop(arm.dof)
-    n = arm.dof
+    samples), exactly what `_run` returns. `progress(iterable, total)` wraps the chunks.
+    `loop`: ``(ffi, lib, parameters)`` of another plant's compiled loop (a chain's,
+    `chain.ChainPlant.pid_loop`), its ``opc_pid_run`` taking `parameters` first; default: the
+    planar `arm`'s."""
+    n = len(controller.kp)
+    if loop is None:
+        ffi, lib = load_pid_loop(n)
+        plant_args = (np.array(arm.masses, dtype=float), np.array(arm.lengths, dtype=float), float(arm.gravity))
+        plant_args = (ffi.from_buffer("double[]", plant_args[0]), ffi.from_buffer("double[]", plant_args[1]),
+                      plant_args[2], plant_args)
+    else:
+        ffi, lib, params = loop
+        plant_args = (*params, None)
     eps = 1e-9 * min(ts, duration)
     xs = np.empty((capacity, 2 * n))
     times = np.empty(capacity)
@@ -179,10 +203,9 @@ def run_pid_loop(controller, arm, trajectory, x0: np.ndarray, duration: float, t
     st = ffi.new("opc_pid_state *")
     st.row = 1
     buf = ffi.from_buffer
-    m, ln = np.array(arm.masses, dtype=float), np.array(arm.lengths, dtype=float)
     gains = [np.array(v, dtype=float) for v in (controller.kp, controller.kv, controller.ki)]
-    fixed = (buf("double[]", m), buf("double[]", ln), float(arm.gravity), *(buf("double[]", v) for v in gains),
-             ts, td, duration, eps, h_max, limit, samples)
+    keep = plant_args[-1]  # noqa: F841  (the arrays behind the planar parameters' buffers)
+    fixed = (*plant_args[:-1], *(buf("double[]", v) for v in gains), ts, td, duration, eps, h_max, limit, samples)
     outs = (buf("double[]", x), buf("double[]", xs), buf("double[]", times), buf("double[]", taus), capacity,
             buf("double[]", pend_t), buf("double[]", pend_u), cap, st)
     chunks = math.ceil(samples / CHUNK)

@@ -474,8 +474,9 @@ def _run(controller, plant, scenario: Scenario, ts: float, td: float, h_max: flo
     if isinstance(controller, PIDController) and controller.backend == "c" and plant.backend == "c":
         from .pidloop import run_pid_loop  # this loop, the PID law and the plant in one C call per chunk
 
+        loop = plant.pid_loop() if isinstance(scenario.arm, Chain) else None  # a chain's: in its plant.c
         return run_pid_loop(controller, scenario.arm, scenario.trajectory, scenario.initial_state(), duration,
-                            ts, td, h_max, limit, samples, capacity, progress)
+                            ts, td, h_max, limit, samples, capacity, progress, loop)
     xs = np.empty((capacity, 2 * n))
     x = scenario.initial_state()
     xs[0] = x
