@@ -209,3 +209,22 @@ def test_chain_pid_loop_in_c_equals_the_python_loop(ur5):
     np.testing.assert_allclose(c_run[0], py_run[0], rtol=0, atol=1e-15)
     np.testing.assert_allclose(c_run[1], py_run[1], rtol=0, atol=1e-12)
     assert c_run[3] is None and py_run[3] is None and c_run[4] == py_run[4]
+
+
+def test_chain_library_is_kept_in_the_cache(ur5, tmp_path, monkeypatch):
+    from opcount.simulation.chain import chain_library
+
+    chain, model = ur5
+    monkeypatch.setenv("OPCOUNT_CACHE", str(tmp_path))
+    chain_library.cache_clear()
+    try:
+        q = np.linspace(-0.5, 0.5, 6)
+        first = make_chain_plant(chain).mass_matrix(q)
+        kept = sorted(p.name for p in tmp_path.iterdir())
+        assert [n.rsplit(".", 1)[1] for n in kept] == ["cdef", "so"] and all(n.startswith("chain-central-6-")
+                                                                               for n in kept)
+        chain_library.cache_clear()
+        np.testing.assert_array_equal(make_chain_plant(chain).mass_matrix(q), first)  # loaded from the cache
+        assert str(tmp_path) in str(chain_library(chain, "central")[0].path)
+    finally:
+        chain_library.cache_clear()

@@ -13,11 +13,15 @@ Everything is the chain's generated C (`opcount.codegen.chain.generate_chain`, f
 
 The parameter struct is filled from the derivation's own values (`derive_chain(...).parameters`:
 mass, first moments, inertia about the joint frame's origin, gravity). A library is built once per
-chain and process. Only the C back-end exists for a chain: there is no Python plant.
+chain and process, and kept in the plant's cache folder keyed by the generated text and the
+compiler (a later run loads it). Only the C back-end exists for a chain: there is no Python plant.
 """
 
 from __future__ import annotations
 
+import hashlib
+import os
+import shutil
 import tempfile
 from dataclasses import dataclass, field
 from functools import lru_cache
@@ -26,14 +30,21 @@ from typing import Any
 
 import numpy as np
 
-from ..codegen.build import TRIG_SOURCE, CompiledArm, _declarations, _removed_on_error, compile_folder
+from ..codegen.build import (
+    TRIG_SOURCE,
+    CompiledArm,
+    _declarations,
+    _removed_on_error,
+    compile_folder,
+    find_compiler,
+)
 from ..codegen.chain import generate_chain
 from ..codegen.printer import chain_parameter_names
 from ..dynamics.spatial import derive_chain
 from ..errors import InvalidInputError, OpcountError
 from ..model.chain import Chain
 from .pidloop import pid_loop_cdef, pid_loop_text
-from .plant import solve_rk4_source
+from .plant import cache_dir, solve_rk4_source
 
 __all__ = ["CHAIN_CONTROLLERS", "ChainPlant", "chain_library", "make_chain_plant", "chain_mass_matrix",
            "check_chain_backend"]
@@ -85,6 +96,10 @@ def chain_library(chain: Chain, part: str) -> tuple[CompiledArm, Any]:
     if part not in ("central", "joints"):
         raise InvalidInputError(f"unknown part {part!r}; choose central or joints")
     code = _code(chain)
+    cached = _cache_paths(code, part)
+    if cached is not None and all(p.is_file() for p in cached):
+        compiled = CompiledArm(cached[0], cached[1].read_text())
+        return compiled, _parameters(compiled, chain)
     work = tempfile.TemporaryDirectory(prefix="opcount-chain-")
     with _removed_on_error(work):
         src = Path(work.name) / "src"
@@ -100,7 +115,38 @@ def chain_library(chain: Chain, part: str) -> tuple[CompiledArm, Any]:
         library = compile_folder(src, Path(work.name) / "libchain.so", sources=sources)
         cdef = _declarations(src) + (_PLANT_CDEF + pid_loop_cdef(_DECL, chain.dof) if part == "central" else "")
         compiled = CompiledArm(library, cdef, work)
+    if cached is not None:
+        _keep(library, cdef, *cached)
     return compiled, _parameters(compiled, chain)
+
+
+def _cache_paths(code, part: str) -> tuple[Path, Path] | None:
+    """Where the library of (`code`, `part`) is kept in the plant's cache folder, keyed by the
+    generated text, plant.c and the compiler; None if there is no usable cache (best effort)."""
+    try:
+        digest = hashlib.sha256(" ".join([part, *find_compiler()]).encode())
+        for name in sorted(code.files):
+            digest.update(name.encode() + b"\0" + code.files[name].encode() + b"\0")
+        digest.update(plant_source().encode())
+        stem = cache_dir() / f"chain-{part}-{code.dof}-{digest.hexdigest()[:16]}"
+    except (OpcountError, OSError):
+        return None
+    return stem.with_suffix(".so"), stem.with_suffix(".cdef")
+
+
+def _keep(library: Path, cdef: str, target: Path, declarations: Path) -> None:
+    """Copy a fresh build into the cache, atomically (declarations last: they mark it complete)."""
+    try:
+        for dest, write in ((target, lambda p: shutil.copyfile(library, p)),
+                            (declarations, lambda p: p.write_text(cdef))):
+            tmp = dest.with_name(f".{dest.name}.{os.getpid()}.tmp")
+            try:
+                write(tmp)
+                os.replace(tmp, dest)
+            finally:
+                tmp.unlink(missing_ok=True)
+    except OSError:
+        pass  # a cache we cannot write is only slower
 
 
 def _parameters(compiled: CompiledArm, chain: Chain):
