@@ -183,6 +183,7 @@ def test_cli_ur5_every_controller_json(tmp_path):
     (["--backend", "python"], "generated C only"),
     (["--numeric-inertia"], "do not apply"),
     (["--kp", "1,2"], "need 1 or 6 values"),
+    (["--snap", "1e-6"], "default snap"),
 ])
 def test_cli_bad_input_one_line(args, message):
     path, _, tip = URDFS["ur5"]

@@ -138,6 +138,9 @@ def command(dof, masses, lengths, gravity, params, controllers, duration, accoun
         if numeric_inertia or symbolic_geometry:
             raise click.UsageError("simulate runs the chain's generated C with the file's values as run-time "
                                    "parameters: --numeric-inertia and --symbolic-geometry do not apply")
+        if snap != 1e-9:
+            raise click.BadParameter("simulate derives the chain with the default snap (1e-9)",
+                                     param_hint="'--snap'")
         bad = [c for c in controllers if c not in _CHAIN_CONTROLLERS]
         if bad:
             raise click.BadParameter(f"{bad[0]!r} is the planar arm's only; for a chain choose from "
