@@ -159,3 +159,12 @@ def test_listed_summaries_are_the_commands_own_first_lines():
     for name, summary in COMMANDS.items():
         help_text = cli.get_command(None, name).help or ""
         assert " ".join(help_text.split("\n\n")[0].split()) == summary, name
+
+
+def test_every_subpackage_is_installed():
+    # CI installs non-editable: a subpackage missing from pyproject's list is missing from the wheel.
+    import tomllib
+
+    listed = set(tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]["packages"])
+    found = {module_name(p) for p in PACKAGE.rglob("__init__.py")}
+    assert found <= listed, f"not in pyproject's packages: {sorted(found - listed)}"
