@@ -1,4 +1,4 @@
-"""opcount: what a model-based controller of a planar N-R arm costs to compute,
+"""opcount: what a model-based controller of a robot arm costs to compute,
 and how well that cost splits across per-joint controllers.
 
 Python API (the CLI is a thin layer over it)::

@@ -126,7 +126,7 @@ class _LazyGroup(_OneLineErrors):
 @click.group(cls=_LazyGroup, context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(package_name="opcount")
 def cli() -> None:
-    """Operation counts of model-based controllers for planar N-R arms."""
+    """Operation counts of model-based controllers: the paper's planar N-R arm, or any serial arm (URDF, DH)."""
 
 
 def main() -> None:
