@@ -170,7 +170,6 @@ def test_force_interrupted_at_every_rename_is_old_or_new(tmp_path, monkeypatch, 
 
 _KILLED = """
 import os, sys
-sys.path.insert(0, {root!r})
 from opcount import atomic
 from opcount.codegen.perjoint import generate, write_generated
 k, calls = {k}, [0]
@@ -198,7 +197,8 @@ def test_force_killed_between_renames_is_repaired_by_the_next_run(tmp_path, gene
     write_generated(new_code, tmp_path / "ref")
     new = _snapshot(tmp_path / "ref")
     script = _KILLED.format(root=str(ROOT), k=k, out=str(out))
-    assert subprocess.run([sys.executable, "-c", script], timeout=120).returncode == 9
+    env = {**os.environ, "PYTHONSAFEPATH": "1"}  # the installed opcount, not the source tree
+    assert subprocess.run([sys.executable, "-c", script], timeout=120, env=env).returncode == 9
     leftovers = _temps(tmp_path)
     assert leftovers  # the killed run could not clean up
     if not out.exists():  # killed between the two renames: the marker says how to finish
@@ -212,7 +212,7 @@ def test_force_killed_between_renames_is_repaired_by_the_next_run(tmp_path, gene
 def test_two_concurrent_generates_take_turns(tmp_path):
     # Without --force: exactly one fills the new folder, the other is refused in one line (exit 2).
     out = tmp_path / "arm"
-    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    env = {**os.environ, "PYTHONSAFEPATH": "1"}  # the installed opcount, not the source tree
     argv = [sys.executable, "-m", "opcount", "generate", "--dof", "3", "--out", str(out)]
     procs = [subprocess.Popen(argv, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
              for _ in range(2)]

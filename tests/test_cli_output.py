@@ -20,7 +20,8 @@ from opcount.analysis.sweep import sweep
 from opcount.export import format_column
 
 ROOT = Path(__file__).resolve().parents[1]
-ENV = {**os.environ, "PYTHONPATH": str(ROOT)}
+# The installed opcount, never the source tree in the working folder (it has no opcount/templates).
+ENV = {**os.environ, "PYTHONSAFEPATH": "1"}
 
 # Every command with options that exercise its paths; quick ones (a few seconds each).
 JSON_RUNS = [

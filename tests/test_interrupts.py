@@ -12,7 +12,8 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-ENV = {**os.environ, "PYTHONPATH": str(ROOT)}
+# The installed opcount, never the source tree in the working folder (it has no opcount/templates).
+ENV = {**os.environ, "PYTHONSAFEPATH": "1"}
 
 
 def _start(argv, cwd):
@@ -74,7 +75,7 @@ def _gone(pid: int) -> bool:
 def test_compiler_child_ends_with_opcount(tmp_path, sig):
     # A "compiler" that starts a grandchild (as cc starts cc1) and takes long: both end with us.
     pids = tmp_path / "pids"
-    script = (f"import sys; sys.path.insert(0, {str(ROOT)!r})\n"
+    script = ("import sys\n"
               "from opcount.interrupts import install_handlers\n"
               "install_handlers()\n"
               "from opcount.codegen.build import run_child\n"
