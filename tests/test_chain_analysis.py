@@ -18,6 +18,7 @@ from click.testing import CliRunner
 import opcount
 from opcount.cli import cli
 from opcount.counting.forms import program_counts
+from opcount.counting.ops import count_ops
 from opcount.counting.recursive import recursive_scheme_of, run_scheme
 from opcount.dynamics.spatial import derive_chain
 from opcount.errors import InvalidInputError
@@ -254,3 +255,43 @@ def test_bad_input_one_line_exit_2(tmp_path, case):
         assert res.stdout == "", (case, command)
         lines = [ln for ln in res.stderr.splitlines() if not ln.startswith("note:")]
         assert len(lines) == 1 and "Traceback" not in res.stderr, (case, command, res.stderr)
+
+
+PENDULUM = ROBOTS / "double_pendulum_description" / "urdf" / "double_pendulum_simple.urdf"
+
+
+def _paths(program, root, target) -> int:
+    """Occurrences of `target` in the inlined tree of `root`, by plain recursion over the operands
+    (exponential, fine for two joints): the count `--terms` must report."""
+    if root == target:
+        return 1
+    qty = program.by_symbol.get(root)
+    if qty is None:
+        return 0
+    return sum(times * _paths(program, sym, target) for sym, times in qty.operands.items())
+
+
+def test_chain_terms_are_the_quantities_that_repeat_in_the_inlined_torques():
+    from opcount.counting.terms import chain_repeated_terms
+    from opcount.model.urdf import chain_from_urdf
+
+    chain = chain_from_urdf(PENDULUM)
+    program = opcount.derive_chain(chain).program
+    report = chain_repeated_terms(chain, "cse")
+    listed = {t.name: t.counts for t in report.terms}
+    assert listed
+    for qty in program.quantities:
+        counts = tuple(_paths(program, tau, qty.symbol) for tau in program.outputs)
+        repeats = sum(counts) >= 2 and count_ops(qty.expr).arith > 0
+        assert (qty.name in listed) == repeats, qty.name
+        if repeats:
+            assert listed[qty.name] == counts, qty.name
+
+
+def test_chain_terms_through_the_cli():
+    res = run("analyze", "--urdf", str(PENDULUM), "--terms", "--format", "json")
+    assert res.exit_code == 0, res.output
+    doc = json.loads(res.stdout)
+    assert doc["terms"] and all(sum(t["counts"]) >= 2 for t in doc["terms"])
+    bad = run("analyze", "--urdf", str(PENDULUM), "--terms", "--form", "paper")
+    assert bad.exit_code == 2 and "planar arm only" in bad.output and len(bad.output.strip().splitlines()) == 1

@@ -5,8 +5,7 @@ from __future__ import annotations
 import click
 
 from ..analysis.analyze import analyze
-from ..counting.terms import repeated_terms
-from ..errors import InvalidInputError
+from ..counting.terms import chain_repeated_terms, repeated_terms
 from .chain_options import chain_from_options, chain_options
 from .options import arm_from_options, arm_options, cost_options, dof_option, form_option, output_options, resolve_dof
 from .render import emit, track
@@ -63,8 +62,20 @@ def command(dof, form, add_cost, mul_cost, control_law, terms, latex, masses, le
 
 def _chain(choice, form, add_cost, mul_cost, control_law, terms, latex, fmt, output):
     """`opcount analyze --urdf/--dh`: the same table for a general serial chain."""
-    if terms or latex:
-        raise InvalidInputError("--terms lists the planar arm's repeated terms; it does not apply with --urdf/--dh")
+    if latex and not terms:
+        raise click.UsageError("--latex applies to --terms (for LaTeX torques use: opcount derive --latex)")
+    if terms and control_law:
+        raise click.UsageError("--terms lists the repeated terms of the dynamics; --control-law does not apply")
+    if terms:
+        report = chain_repeated_terms(choice.chain, form, progress=track, **choice.analysis_options)
+        title = f"opcount analyze --terms: {choice.chain.name} ({choice.chain.dof} joints), repeated terms of " \
+                f"form '{report.form}'"
+        if latex and fmt == "table":
+            fmt = "latex"
+        document = report.to_dict() if fmt == "json" else {}
+        emit(report.to_pandas(latex, progress=track), document, fmt, output, None, report.notes, title,
+             latex_columns=("expression",) if latex else ())
+        return
     result = analyze(choice.chain, form=form, add_cost=add_cost, mul_cost=mul_cost, control_law=control_law,
                      **choice.analysis_options)
     title = f"opcount analyze: {result.header}; form '{form}', cost = {add_cost}*adds + {mul_cost}*mults"

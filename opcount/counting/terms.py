@@ -17,11 +17,15 @@ import pandas as pd
 import sympy as sp
 
 from ..dynamics.newton_euler import paper_terms
+from ..dynamics.programs import PAPER_FORMS
+from ..dynamics.spatial import derive_chain
+from ..errors import InvalidInputError
 from ..model.arm import check_dof
+from ..model.chain import Chain
 from .forms import FORM_NOTES, check_form, form_program
 from .ops import count_ops, occurrences, tree_counts
 
-__all__ = ["RepeatedTerm", "TermsReport", "repeated_terms", "MAX_INLINED_TERM_OPS"]
+__all__ = ["RepeatedTerm", "TermsReport", "repeated_terms", "chain_repeated_terms", "MAX_INLINED_TERM_OPS"]
 
 #: A term is printed fully inlined while its tree has at most this many operations;
 #: beyond, it is printed in terms of other named quantities.
@@ -85,16 +89,39 @@ def repeated_terms(dof: int, form: str = "paper", progress=None) -> TermsReport:
     ``paper-terms`` the counts are those of the ``paper`` trees the terms were taken from.
     `progress(iterable, total, description)`, if given, wraps the loops (the CLI's progress bar).
     """
-    wrap = progress or _identity
     dof = check_dof(dof)
     check_form(form)
-    asked = form
-    if form in ("cse", "central", "recursive"):
-        form = "tree"  # sharing is a way to evaluate the tree; the repetitions are the tree's
-    program = form_program(dof, form)
+    tree_form = "tree" if form in _SHARING_FORMS else form
+    program = form_program(dof, tree_form)
+    marked = paper_terms(program) if dof == 3 and tree_form in ("paper", "paper-terms") else frozenset()
+    notes = (FORM_NOTES[tree_form],) if tree_form in FORM_NOTES else ()
+    return _terms_of(program, form, tree_form, progress, marked, notes, f"the {dof}R arm")
+
+
+def chain_repeated_terms(chain: Chain, form: str = "tree", progress=None, *, numeric_inertia: bool = False,
+                         symbolic_geometry: bool = False, snap: float = 1e-9) -> TermsReport:
+    """`repeated_terms` for a serial chain: the quantities of its spatial Newton-Euler program
+    that occur more than once in the inlined torques (forms ``tree``, ``cse``, ``central`` and
+    ``recursive`` all list the tree's repetitions; the paper's forms are the planar arm's)."""
+    check_form(form)
+    if form in PAPER_FORMS:
+        raise InvalidInputError(f"form {form!r} is the paper's planar arm only; with a chain use tree, cse, "
+                                "central or recursive")
+    program = derive_chain(chain, numeric_inertia=numeric_inertia, symbolic_geometry=symbolic_geometry,
+                           snap=snap).program
+    return _terms_of(program, form, "tree", progress, frozenset(), (), f"{chain.name} ({chain.dof} joints)")
+
+
+_SHARING_FORMS = ("cse", "central", "recursive")
+
+
+def _terms_of(program, asked: str, form: str, progress, marked, notes, what: str) -> TermsReport:
+    """The repeated-terms report of `program`'s inlined torques (`form` names them, `asked` is the
+    form the user asked for)."""
+    dof = program.dof
+    wrap = progress or _identity
     per_joint = [occurrences(program, tau) for tau in wrap(program.outputs, dof, "counting occurrences")]
     sizes = tree_counts(program)
-    marked = paper_terms(program) if dof == 3 and form in ("paper", "paper-terms") else frozenset()
     terms = []
     for qty in wrap(program.quantities, len(program.quantities), "finding repeated terms"):
         own = count_ops(qty.expr)
@@ -112,10 +139,9 @@ def repeated_terms(dof: int, form: str = "paper", progress=None) -> TermsReport:
             counts=counts,
             table3_row=_TABLE3.get(qty.name) if qty.symbol in marked else None,
         ))
-    notes = (FORM_NOTES[form],) if form in FORM_NOTES else ()
     if asked != form:
         notes += (f"form '{asked}' evaluates the correct torques with each quantity once: the repetitions "
                   f"it removes are those of the inlined 'tree' torques, listed here",)
     if not terms:
-        notes += (f"no subexpression occurs twice in the inlined torques of the {dof}R arm: nothing to eliminate",)
+        notes += (f"no subexpression occurs twice in the inlined torques of {what}: nothing to eliminate",)
     return TermsReport(dof, form, tuple(terms), notes)
