@@ -17,8 +17,7 @@ __all__ = ["main"]
 def main() -> None:
     install_handlers()
     try:
-        from .cli import cli
-
-        cli()
+        from .cli import main as run  # the slow imports: an interrupt here ends in the same line
     except KeyboardInterrupt:
         interrupted()
+    run()  # installs the same handlers again (harmless) and ends an interrupted run the same way

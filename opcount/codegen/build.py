@@ -48,7 +48,7 @@ import signal
 import subprocess
 import tempfile
 import weakref
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from concurrent.futures import ThreadPoolExecutor, as_completed
 from dataclasses import dataclass
 from pathlib import Path
@@ -409,19 +409,26 @@ def part_sources(code, part: str = "all") -> list[str] | None:
 
 
 def load_generated(code, cc=None, extra: Sequence[str] = (), part: str = "all", jobs: int | None = None,
-                   progress: Callable[[Iterable, int], Iterable] | None = None) -> CompiledArm:
+                   progress: Callable[[Iterable, int], Iterable] | None = None,
+                   extra_files: Mapping[str, str] | None = None, extra_cdef: str = "") -> CompiledArm:
     """Write a `codegen.GeneratedCode` to a temporary folder, compile it (or only `part`, see
-    `part_sources`; `jobs` and `progress` as for `compile_folder`) and load it."""
+    `part_sources`; `jobs` and `progress` as for `compile_folder`) and load it.
+
+    `extra_files` (name -> C text) are written beside the generated files and compiled with the
+    part (e.g. a simulation's plant.c); `extra_cdef` declares their functions to cffi."""
+    extra_files = dict(extra_files or {})
     sources = part_sources(code, part)
+    if sources is not None:
+        sources = sources + [n for n in extra_files if n.endswith(".c")]
     work = tempfile.TemporaryDirectory(prefix="opcount-build-")
     with _removed_on_error(work):
         src = Path(work.name) / "src"
         src.mkdir()
-        for name, text in code.files.items():
+        for name, text in {**code.files, **extra_files}.items():
             (src / name).write_text(text, encoding="utf-8")
         library = compile_folder(src, Path(work.name) / "libopcount_arm.so", cc=cc, extra=extra, sources=sources,
                                  jobs=jobs, progress=progress)
-        return CompiledArm(library, _declarations(src, cc), work)
+        return CompiledArm(library, _declarations(src, cc) + extra_cdef, work)
 
 
 @contextlib.contextmanager

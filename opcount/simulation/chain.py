@@ -20,9 +20,6 @@ compiler (a later run loads it). Only the C back-end exists for a chain: there i
 from __future__ import annotations
 
 import hashlib
-import os
-import shutil
-import tempfile
 from dataclasses import dataclass, field
 from functools import lru_cache
 from pathlib import Path
@@ -30,21 +27,14 @@ from typing import Any
 
 import numpy as np
 
-from ..codegen.build import (
-    TRIG_SOURCE,
-    CompiledArm,
-    _declarations,
-    _removed_on_error,
-    compile_folder,
-    find_compiler,
-)
+from ..codegen.build import CompiledArm, find_compiler, load_generated
 from ..codegen.chain import generate_chain
 from ..codegen.printer import chain_parameter_names
 from ..dynamics.spatial import derive_chain
 from ..errors import InvalidInputError, OpcountError
 from ..model.chain import Chain
 from .pidloop import pid_loop_cdef, pid_loop_text
-from .plant import cache_dir, solve_rk4_source
+from .plant import cache_dir, keep_in_cache, solve_rk4_source
 
 __all__ = ["CHAIN_CONTROLLERS", "ChainPlant", "chain_library", "make_chain_plant", "chain_mass_matrix",
            "check_chain_backend"]
@@ -100,23 +90,11 @@ def chain_library(chain: Chain, part: str) -> tuple[CompiledArm, Any]:
     if cached is not None and all(p.is_file() for p in cached):
         compiled = CompiledArm(cached[0], cached[1].read_text())
         return compiled, _parameters(compiled, chain)
-    work = tempfile.TemporaryDirectory(prefix="opcount-chain-")
-    with _removed_on_error(work):
-        src = Path(work.name) / "src"
-        src.mkdir()
-        for name, text in code.files.items():
-            (src / name).write_text(text, encoding="utf-8")
-        if part == "central":
-            (src / "plant.c").write_text(plant_source(), encoding="utf-8")
-            sources = ["central.c", "plant.c", TRIG_SOURCE]
-        else:
-            sources = sorted((n for n in code.files if n.startswith("joint_") and n.endswith(".c")),
-                             key=lambda n: int(n[6:-2])) + [TRIG_SOURCE]
-        library = compile_folder(src, Path(work.name) / "libchain.so", sources=sources)
-        cdef = _declarations(src) + (_PLANT_CDEF + pid_loop_cdef(_DECL, chain.dof) if part == "central" else "")
-        compiled = CompiledArm(library, cdef, work)
+    central = part == "central"
+    compiled = load_generated(code, part=part, extra_files={"plant.c": plant_source()} if central else None,
+                              extra_cdef=_PLANT_CDEF + pid_loop_cdef(_DECL, chain.dof) if central else "")
     if cached is not None:
-        _keep(library, cdef, *cached)
+        keep_in_cache(compiled.path, compiled.declarations, *cached)
     return compiled, _parameters(compiled, chain)
 
 
@@ -132,21 +110,6 @@ def _cache_paths(code, part: str) -> tuple[Path, Path] | None:
     except (OpcountError, OSError):
         return None
     return stem.with_suffix(".so"), stem.with_suffix(".cdef")
-
-
-def _keep(library: Path, cdef: str, target: Path, declarations: Path) -> None:
-    """Copy a fresh build into the cache, atomically (declarations last: they mark it complete)."""
-    try:
-        for dest, write in ((target, lambda p: shutil.copyfile(library, p)),
-                            (declarations, lambda p: p.write_text(cdef))):
-            tmp = dest.with_name(f".{dest.name}.{os.getpid()}.tmp")
-            try:
-                write(tmp)
-                os.replace(tmp, dest)
-            finally:
-                tmp.unlink(missing_ok=True)
-    except OSError:
-        pass  # a cache we cannot write is only slower
 
 
 def _parameters(compiled: CompiledArm, chain: Chain):

@@ -32,8 +32,6 @@ from __future__ import annotations
 
 import hashlib
 import math
-import os
-import shutil
 from collections.abc import Callable, Sequence
 from contextvars import ContextVar
 from dataclasses import dataclass, field, replace
@@ -305,7 +303,7 @@ def _compiled(dof: int, form: str, part: str = "all"):
     that cannot be used means a fresh build, never an error."""
     from ..codegen.build import CompiledArm, find_compiler, load_generated
     from ..codegen.perjoint import generate
-    from .plant import cache_dir
+    from .plant import cache_dir, keep_in_cache
 
     try:
         folder = cache_dir()
@@ -327,23 +325,8 @@ def _compiled(dof: int, form: str, part: str = "all"):
     what = "joint controllers" if part == "joints" else "central controller" if part == "central" else "C"
     compiled = load_generated(code, part=part, progress=shown(f"compiling the {what} (N = {dof})"))
     if folder is not None:
-        _keep(compiled, library, declarations)
+        keep_in_cache(compiled.path, compiled.declarations, library, declarations)
     return compiled
-
-
-def _keep(compiled, library: Path, declarations: Path) -> None:
-    """Copy a fresh build into the cache, atomically (declarations last: they mark it complete)."""
-    try:
-        for target, write in ((library, lambda p: shutil.copyfile(compiled.path, p)),
-                              (declarations, lambda p: p.write_text(compiled.declarations))):
-            tmp = target.with_name(f".{target.name}.{os.getpid()}.tmp")
-            try:
-                write(tmp)
-                os.replace(tmp, target)
-            finally:
-                tmp.unlink(missing_ok=True)
-    except OSError:
-        pass  # a cache we cannot write is only slower
 
 
 def c_law(arm: PlanarArm, form: str, kp: Sequence[float], kv: Sequence[float], part: str = "all") -> ControlLaw:

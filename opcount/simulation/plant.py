@@ -52,6 +52,7 @@ __all__ = [
     "plant_c_source",
     "compile_shared",
     "cache_dir",
+    "keep_in_cache",
     "check_mass_matrix",
     "solve_rk4_source",
 ]
@@ -145,6 +146,23 @@ def compile_shared(source: str, stem: str) -> Path:
     finally:
         shutil.rmtree(work, ignore_errors=True)
     return lib
+
+
+def keep_in_cache(library: Path, cdef: str, target: Path, declarations: Path) -> None:
+    """Copy a fresh build (`library` and its cffi `cdef`) into the cache folder, atomically: the
+    declarations last, since they mark the entry complete. Best effort: a cache that cannot be
+    written only makes the next run slower."""
+    try:
+        for dest, write in ((target, lambda p: shutil.copyfile(library, p)),
+                            (declarations, lambda p: p.write_text(cdef))):
+            tmp = dest.with_name(f".{dest.name}.{os.getpid()}.tmp")
+            try:
+                write(tmp)
+                os.replace(tmp, dest)
+            finally:
+                tmp.unlink(missing_ok=True)
+    except OSError:
+        pass
 
 
 _CDEF = """
