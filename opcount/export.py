@@ -1,6 +1,7 @@
 """Table exports (Markdown, LaTeX, CSV, JSON) and atomic file writing.
 
-Markdown, LaTeX and CSV all read one DataFrame; every column's header carries its unit
+Markdown, LaTeX and CSV all read one `opcount.table.Table` (a pandas DataFrame is converted);
+every column's header carries its unit
 (`opcount.columns`). JSON documents are built from exact Python numbers so integers beyond
 2**64 survive, and carry a ``units`` block.
 """
@@ -15,12 +16,11 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
-import pandas as pd
-
 from .atomic import OutputSet, current_outputs
 from .columns import COST, column, csv_header, time_scale
 from .errors import InvalidInputError
 from .paths import check_writable, probe_folder
+from .table import Table, as_table
 
 __all__ = ["FORMATS", "format_cell", "format_column", "DisplayColumn", "display_columns", "legend",
            "to_markdown", "to_latex", "to_csv", "to_json", "write_atomic", "check_writable",
@@ -117,13 +117,15 @@ def _quantity_label(name: str) -> str:
     return f"{c.short} ({unit})" if unit else c.short
 
 
-def display_columns(frame: pd.DataFrame) -> list[DisplayColumn]:
-    """The columns as a table shows them: short headers with units, seconds scaled to a
-    readable unit, one number format per column."""
+def display_columns(frame) -> list[DisplayColumn]:
+    """The columns of `frame` (a Table or DataFrame) as a table shows them: short headers with
+    units, seconds scaled to a readable unit, one number format per column."""
+    frame = as_table(frame)
     out = []
+    others = [c for c in frame.columns if c != "quantity"]
     for name in frame.columns:
         info = column(name)
-        values = [v.item() if hasattr(v, "item") else v for v in frame[name].tolist()]
+        values = frame.column(name)
         unit = info.unit
         if unit == "s":
             unit, factor = time_scale(values)
@@ -131,8 +133,8 @@ def display_columns(frame: pd.DataFrame) -> list[DisplayColumn]:
         if name == "quantity":
             cells = [_quantity_label(str(v)) for v in values]
         elif "quantity" in frame.columns:  # rows are quantities: one format per row, across the columns
-            cells = [format_column(frame.loc[i, [c for c in frame.columns if c != "quantity"]].tolist())[
-                [c for c in frame.columns if c != "quantity"].index(name)] for i in frame.index]
+            rows = frame.select(others)
+            cells = [format_column(rows.row(i))[others.index(name)] for i in range(len(rows))]
         else:
             cells = format_column(values)
         numeric = any(_number(v) for v in values) and not all(isinstance(v, str) for v in values)
@@ -154,7 +156,7 @@ def legend(columns: list[DisplayColumn]) -> list[str]:
     return lines
 
 
-def to_markdown(frame: pd.DataFrame, summary: Mapping | None = None, notes=()) -> str:
+def to_markdown(frame, summary: Mapping | None = None, notes=()) -> str:
     """A GitHub Markdown table (numeric columns right-aligned), then the summary as a
     two-column table, a legend of the headers and the notes."""
     cols = display_columns(frame)
@@ -207,7 +209,7 @@ def _latex_cell(text: str, numeric: bool, raw: bool) -> str:
     return _latex_escape(text)
 
 
-def to_latex(frame: pd.DataFrame, summary: Mapping | None = None, notes=(), title: str = "",
+def to_latex(frame, summary: Mapping | None = None, notes=(), title: str = "",
              raw_columns=()) -> str:
     """A booktabs table (``\\toprule``/``\\midrule``/``\\bottomrule``; needs ``\\usepackage{booktabs}``):
     numbers right-aligned, units in the header, the title as a comment, the legend and notes
@@ -234,7 +236,7 @@ def to_latex(frame: pd.DataFrame, summary: Mapping | None = None, notes=(), titl
     return "\n".join(out) + "\n"
 
 
-def to_csv(frame: pd.DataFrame, summary: Mapping | None = None, notes=()) -> str:
+def to_csv(frame, summary: Mapping | None = None, notes=()) -> str:
     """CSV of `frame`, each header with its unit (``latency [s]``; counts and ratios bare); the
     summary and notes lead as ``# key: value`` comment lines
     (``pandas.read_csv(path, comment="#")`` reads the table back)."""
@@ -243,6 +245,8 @@ def to_csv(frame: pd.DataFrame, summary: Mapping | None = None, notes=()) -> str
         buf.write(f"# {key}: {value}\n")
     for note in notes:
         buf.write(f"# note: {note}\n")
+    if isinstance(frame, Table):  # pandas writes the CSV (its quoting and number format)
+        frame = frame.to_pandas()
     frame.rename(columns={c: csv_header(c) for c in frame.columns}).to_csv(buf, index=False)
     return buf.getvalue()
 

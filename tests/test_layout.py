@@ -20,7 +20,7 @@ PACKAGE = ROOT / "opcount"
 #: The stages in pipeline order; a module may import its own stage and those before it.
 STAGES = ("base", "model", "dynamics", "counting", "analysis", "distributed", "codegen", "simulation",
           "plots", "report", "cli", "api")
-BASE_MODULES = {"opcount.errors", "opcount.export", "opcount.version", "opcount.columns", "opcount.quiet",
+BASE_MODULES = {"opcount.errors", "opcount.export", "opcount.table", "opcount.version", "opcount.columns", "opcount.quiet",
                 "opcount.atomic", "opcount.interrupts", "opcount.paths"}
 
 
@@ -168,3 +168,18 @@ def test_every_subpackage_is_installed():
     listed = set(tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]["packages"])
     found = {module_name(p) for p in PACKAGE.rglob("__init__.py")}
     assert found <= listed, f"not in pyproject's packages: {sorted(found - listed)}"
+
+
+@pytest.mark.parametrize("argv", [["analyze", "--dof", "3"], ["analyze", "--dh", "docs/puma560.toml"],
+                                  ["analyze", "--dof", "3", "--format", "json"]])
+def test_analyze_needs_no_pandas(argv):
+    """pandas costs about half a second to import, as much as counting a 7-DOF arm: the analyze
+    table, Markdown and JSON paths run on opcount.table.Table."""
+    code = (
+        "import sys\nfrom opcount.cli import main\nsys.argv = ['opcount', *sys.argv[1:]]\n"
+        "try:\n    main()\nexcept SystemExit:\n    pass\n"
+        "print('PANDAS', 'pandas' in sys.modules)\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code, *argv], capture_output=True, text=True, check=True,
+                         cwd=ROOT).stdout
+    assert out.strip().splitlines()[-1] == "PANDAS False", out

@@ -5,14 +5,13 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from numbers import Real
 
-import pandas as pd
-
 from ..counting.forms import FORM_NOTES, PAPER_FORMS, ControllerCount, check_form, controller_counts, program_counts
 from ..counting.ops import weighted_cost
 from ..dynamics.spatial import derive_chain
 from ..errors import InvalidInputError, shown
 from ..model.arm import check_dof
 from ..model.chain import Chain
+from ..table import Table
 
 __all__ = ["AnalysisResult", "ModelInfo", "analyze", "analyze_chain", "check_cost_weight", "model_info"]
 
@@ -150,9 +149,9 @@ class AnalysisResult:
     def speedup_shared(self) -> float:
         return _ratio(self.shared_central_cost, self.max_joint_cost)
 
-    def to_pandas(self) -> pd.DataFrame:
-        """One row per controller; counts are exact Python ints (object dtype when huge)."""
-        rows = [
+    def rows(self) -> list[dict]:
+        """One record per controller; counts are exact Python ints."""
+        return [
             {
                 "joint": c.label,
                 "adds": c.ops.adds,
@@ -166,20 +165,22 @@ class AnalysisResult:
             }
             for c in self.controllers
         ]
-        frame = pd.DataFrame(rows)
-        for col in frame.columns[1:]:
-            if any(abs(v) >= 2**63 for v in frame[col] if isinstance(v, int)):
-                frame[col] = frame[col].astype(object)
-        return frame
 
-    def table(self) -> pd.DataFrame:
-        """`to_pandas` plus the totals row: what the CLI prints."""
-        frame = self.to_pandas()
-        return pd.concat([frame, pd.DataFrame([self.totals()])], ignore_index=True).astype(object)
+    def to_pandas(self):
+        """One row per controller as a DataFrame; counts are exact Python ints (object dtype when huge)."""
+        return Table.from_records(self.rows()).to_pandas()
+
+    def to_table(self) -> Table:
+        """`rows` plus the totals row, as an `opcount.table.Table`: what the CLI prints (no pandas)."""
+        return Table.from_records([*self.rows(), self.totals()])
+
+    def table(self):
+        """`to_table` as a DataFrame of objects."""
+        return self.to_table().to_pandas().astype(object)
 
     def totals(self) -> dict:
-        frame = self.to_pandas()
-        return {"joint": "total", **{col: sum(frame[col].tolist()) for col in frame.columns[1:]}}
+        rows = self.rows()
+        return {"joint": "total", **{col: sum(r[col] for r in rows) for col in list(rows[0])[1:]}}
 
     def summary(self) -> dict:
         return {
@@ -197,13 +198,10 @@ class AnalysisResult:
         joints = [
             {k: row[k] for k in ("joint", "adds", "mults", "divs", "trig", "sign", "add_cost", "mult_cost",
                                  "total_cost") if k in row}
-            for row in self.to_pandas().to_dict("records")
+            for row in self.rows()
         ]
         for row in joints:
             row["joint"] = int(row["joint"]) if row["joint"].isdigit() else row["joint"]
-            for k, v in row.items():
-                if hasattr(v, "item"):
-                    row[k] = v.item()  # numpy scalar -> exact Python number
         model = {"model": self.model.to_dict()} if self.is_chain else {}
         return {
             "dof": self.dof,

@@ -57,7 +57,7 @@ def command(dof, form, add_cost, mul_cost, control_law, terms, latex, masses, le
         return
     result = analyze(dof, form=form, add_cost=add_cost, mul_cost=mul_cost, control_law=control_law)
     title = f"opcount analyze: {dof}R planar arm, form '{form}', cost = {add_cost}*adds + {mul_cost}*mults"
-    emit(result.table(), result.to_dict(), fmt, output, result.summary(), result.notes, title)
+    emit(result.to_table(), result.to_dict(), fmt, output, result.summary(), result.notes, title)
 
 
 def _chain(choice, form, add_cost, mul_cost, control_law, terms, latex, fmt, output):
@@ -79,4 +79,4 @@ def _chain(choice, form, add_cost, mul_cost, control_law, terms, latex, fmt, out
     result = analyze(choice.chain, form=form, add_cost=add_cost, mul_cost=mul_cost, control_law=control_law,
                      **choice.analysis_options)
     title = f"opcount analyze: {result.header}; form '{form}', cost = {add_cost}*adds + {mul_cost}*mults"
-    emit(result.table(), result.to_dict(), fmt, output, result.summary(), result.notes, title)
+    emit(result.to_table(), result.to_dict(), fmt, output, result.summary(), result.notes, title)

@@ -8,13 +8,13 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 import click
-import pandas as pd
 from rich.console import Console
-from rich.table import Table
+from rich.table import Table as RichTable
 from rich.text import Text
 
 from ..columns import units_for
 from ..export import display_columns, format_cell, legend, to_csv, to_json, to_latex, to_markdown, write_atomic
+from ..table import Table, as_table
 
 __all__ = ["emit", "note", "track", "choose_columns"]
 
@@ -32,13 +32,13 @@ def _min_width(c) -> int:
     return max(word, min(20, max((len(x) for x in c.cells), default=1)))
 
 
-def _natural_width(frame: pd.DataFrame) -> int:
+def _natural_width(frame: Table) -> int:
     """Width of the rich table with every column at its narrowest (borders and padding included)."""
     return 1 + sum(3 + _min_width(c) for c in display_columns(frame))
 
 
-def choose_columns(frame: pd.DataFrame, wanted: str | None, narrow: Sequence[str] | None,
-                   width: int | None) -> tuple[pd.DataFrame, list[str]]:
+def choose_columns(frame: Table, wanted: str | None, narrow: Sequence[str] | None,
+                   width: int | None) -> tuple[Table, list[str]]:
     """The columns to show, and the names hidden. `wanted` is "all", "auto"/None (the `narrow`
     set when the full table does not fit `width`) or a comma-separated list of column names."""
     if wanted not in (None, "auto", "all"):
@@ -47,17 +47,17 @@ def choose_columns(frame: pd.DataFrame, wanted: str | None, narrow: Sequence[str
         if unknown or not names:
             raise click.BadParameter(f"no column {unknown[0]!r}; columns: {', '.join(map(str, frame.columns))}"
                                      if unknown else "no column named", param_hint="'--columns'")
-        return frame[names], [c for c in frame.columns if c not in names]
+        return frame.select(names), [c for c in frame.columns if c not in names]
     if wanted == "all" or narrow is None or width is None or _natural_width(frame) <= width:
         return frame, []
     keep = [c for c in frame.columns if c in narrow]
-    return frame[keep], [c for c in frame.columns if c not in keep]
+    return frame.select(keep), [c for c in frame.columns if c not in keep]
 
 
-def _rich(frame: pd.DataFrame, summary: Mapping | None, title: str, console: Console) -> None:
+def _rich(frame: Table, summary: Mapping | None, title: str, console: Console) -> None:
     if title:
         console.print(Text(title, style="italic"))  # wraps at words across the full width
-    table = Table(title_justify="left")
+    table = RichTable(title_justify="left")
     cols = display_columns(frame)
     for c in cols:
         # A number is never wrapped or cut: the column is at least as wide as its widest cell, and
@@ -74,7 +74,7 @@ def _rich(frame: pd.DataFrame, summary: Mapping | None, title: str, console: Con
     if lines:
         console.print(Text("\n".join(lines), style="dim"))
     if summary:
-        extra = Table(show_header=False, box=None)
+        extra = RichTable(show_header=False, box=None)
         extra.add_column(style="bold", overflow="fold")
         extra.add_column(justify="right", overflow="fold")
         for key, value in summary.items():
@@ -87,14 +87,16 @@ def _rich(frame: pd.DataFrame, summary: Mapping | None, title: str, console: Con
 RICH_MAX_CELLS = 20_000
 
 
-def emit(frame: pd.DataFrame, document: Mapping, fmt: str, output: Path | None,
+def emit(frame, document: Mapping, fmt: str, output: Path | None,
          summary: Mapping | None = None, notes=(), title: str = "", narrow: Sequence[str] | None = None,
          latex_columns=()) -> None:
     """Print or write one result in format `fmt`; notes always go to stderr too.
 
     `narrow`: the columns a terminal table keeps when the full table does not fit (the
     command's --columns, read from the click context, chooses otherwise). The JSON document
-    gets a ``units`` block for every unit-carrying column and key."""
+    gets a ``units`` block for every unit-carrying column and key. `frame`: a Table or DataFrame
+    (a DataFrame is written to CSV as it is, with its own dtypes)."""
+    original, frame = frame, as_table(frame)
     for text in notes:
         note(text)
     if fmt == "table" and frame.size > RICH_MAX_CELLS:
@@ -110,7 +112,7 @@ def emit(frame: pd.DataFrame, document: Mapping, fmt: str, output: Path | None,
     elif fmt in ("csv", "markdown", "latex"):
         shown, _ = choose_columns(frame, wanted, None, None)
         if fmt == "csv":
-            text = to_csv(shown, summary, notes)
+            text = to_csv(shown if original is frame else original[shown.columns], summary, notes)
         elif fmt == "markdown":
             text = to_markdown(shown, summary, notes)
         else:

@@ -13,7 +13,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import pandas as pd
 import sympy as sp
 
 from ..dynamics.newton_euler import paper_terms
@@ -49,7 +48,7 @@ class TermsReport:
     terms: tuple[RepeatedTerm, ...]
     notes: tuple[str, ...] = ()
 
-    def to_pandas(self, latex: bool = False, progress=None) -> pd.DataFrame:
+    def to_pandas(self, latex: bool = False, progress=None):
         """One row per term; `progress(iterable, total, description)` may wrap the printing
         (seconds at N = 200)."""
         show = sp.latex if latex else sp.sstr
@@ -59,6 +58,8 @@ class TermsReport:
             row.update({f"joint_{j}": k for j, k in enumerate(t.counts, start=1)})
             rows.append(row)
         columns = ["term", "expression", "table3", *[f"joint_{j}" for j in range(1, self.dof + 1)]]
+        import pandas as pd
+
         return pd.DataFrame(rows, columns=columns)
 
     def to_dict(self) -> dict:
