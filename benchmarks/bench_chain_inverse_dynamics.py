@@ -320,6 +320,11 @@ def build(robots, work: Path):
         print(f"{robot}: generating and compiling ...", file=sys.stderr)
         code = generate_chain(chain)
         src = write_generated(code, work / f"{robot}_opc")
+        if not any(o.endswith("opcount_trig.o") for o in objs):
+            # The sin/cos batches (opc_sincos_n, ...) take N as an argument: one build serves every robot.
+            run([*cc, "-std=c99", "-O2", "-I", str(src), "-c", str(src / "opcount_trig.c"),
+                 "-o", str(work / "opcount_trig.o")])
+            objs.append(str(work / "opcount_trig.o"))
         params = param_vector(chain)
         cas = casadi_rnea(chain, f"cas_{robot}")
         info[robot] = dict(n=n, opc=code.count("inverse_dynamics"), casadi=casadi_counts(cas))

@@ -202,10 +202,20 @@ def test_urdf_refuses_malformed_xml_and_missing_files(tmp_path):
     assert "axis" in one_line(exc)
 
 
-def test_panda_arm_without_fingers():
+def test_panda_arm_with_its_fingers_locked():
     chain = chain_from_urdf(PANDA, tip="panda_hand")
     assert [j.name for j in chain.joints] == [f"panda_joint{k}" for k in range(1, 8)]
-    assert sum("finger" in note for note in chain.notes) == 2
+    assert sum("finger" in note and "locked at 0" in note for note in chain.notes) == 2
+    dropped = chain_from_urdf(PANDA, tip="panda_hand", off_chain="drop")
+    assert sum("finger" in note and "dropped" in note for note in dropped.notes) == 2
+    # The fingers' mass in the file (0.015 kg each) rides on link 7 unless dropped.
+    assert chain.joints[-1].mass == pytest.approx(dropped.joints[-1].mass + 0.03)
+
+
+def test_off_chain_must_be_lock_or_drop():
+    with pytest.raises(InvalidInputError) as exc:
+        chain_from_urdf(PANDA, tip="panda_hand", off_chain="keep")
+    assert "off_chain" in one_line(exc)
 
 
 # --- DH -----------------------------------------------------------------------------------------

@@ -120,14 +120,7 @@ def test_urdf_robot_matches_rnea_with_random_inertia(robot):
 def test_urdf_robot_matches_rnea_with_file_inertia(robot):
     path, base, tip = URDFS[robot]
     chain = chain_from_urdf(path, base, tip, friction=False)
-    model = pin.buildModelFromUrdf(str(path))
-    names = [j.name for j in chain.joints]
-    lock = [model.getJointId(n) for n in model.names[1:] if n not in names]
-    for jid in lock:  # opcount drops what is beyond a movable joint off the chain
-        model.inertias[jid] = pin.Inertia.Zero()
-    if lock:
-        model = pin.buildReducedModel(model, lock, pin.neutral(model))
-    model.gravity.linear = np.array(chain.gravity)
+    model = pin_from_urdf(path, chain)  # the Panda's fingers locked by Pinocchio, carried by opcount's link 7
     rng = np.random.default_rng(7)
     q, qd, qdd = rng.normal(size=(3, chain.dof))
     close(chain_inverse_dynamics(chain, q, qd, qdd), pin_torques(model, chain, q, qd, qdd))

@@ -7,8 +7,10 @@ leaf below the base). Along it:
   the joint's ``<origin>`` its placement);
 * fixed joints are merged: their placement is composed into the next joint's, and
   the child link's inertia joins the moving body (so do links hanging off the chain
-  through fixed joints, as Pinocchio does); links beyond a movable joint off the
-  chain are dropped (noted);
+  through fixed joints, as Pinocchio does);
+* movable joints off the chain (a gripper's fingers, joints beyond `tip`) are locked at
+  q = 0 and what they carry is merged the same way, as Pinocchio's ``buildReducedModel``
+  locks joints (noted); ``off_chain="drop"`` leaves those links out instead;
 * floating and planar joints, and mimic joints, are refused by name;
 * ``<dynamics damping friction>`` become viscous and Coulomb friction (``friction=False`` ignores them);
 * a link without ``<inertial>`` is massless (noted in `Chain.notes`).
@@ -143,7 +145,7 @@ def _unpack(body: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
 
 def chain_from_urdf(
     path: str | os.PathLike, base: str | None = None, tip: str | None = None, *, friction: bool = True,
-    gravity=STANDARD_GRAVITY_VECTOR,
+    gravity=STANDARD_GRAVITY_VECTOR, off_chain: str = "lock",
 ) -> Chain:
     """Read the serial chain from `base` to `tip` of a URDF file.
 
@@ -155,6 +157,9 @@ def chain_from_urdf(
     friction : bool
         Read ``<dynamics damping friction>`` as viscous and Coulomb friction.
     gravity : 3 floats
+    off_chain : {"lock", "drop"}
+        What becomes of links beyond a movable joint that is not on the chain: locked at
+        q = 0 and carried by the chain link they hang from (their mass is there), or left out.
 
     Returns
     -------
@@ -164,6 +169,8 @@ def chain_from_urdf(
     """
     if not isinstance(path, (str, os.PathLike)) or not str(path).strip():
         raise InvalidInputError(f"URDF file: no file name given ({path!r})")
+    if off_chain not in ("lock", "drop"):
+        raise InvalidInputError(f"off_chain must be 'lock' or 'drop', got {shown(off_chain)}")
     path = Path(path)
     robot = _read_robot(path)
     links = {link.name: link for link in robot.links}
@@ -228,9 +235,13 @@ def chain_from_urdf(
         for j in children[name]:
             if j.child in on_chain:
                 continue
-            if j.type == "fixed":
+            if j.type == "fixed" or off_chain == "lock":
+                # A locked joint at q = 0 is its <origin> alone, as a fixed joint is.
                 r, p = _origin(j.origin)
                 body = body + _moved(rigid_body(j.child), r, p)
+                if j.type != "fixed":
+                    notes.append(f"joint {j.name} ({j.type}) is off the chain: locked at 0, link {j.child} "
+                                 f"and beyond carried by link {name}")
             else:
                 notes.append(f"joint {j.name} ({j.type}) is off the chain: link {j.child} and beyond dropped")
         return body
