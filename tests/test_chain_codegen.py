@@ -227,10 +227,10 @@ def test_header_counts_are_the_programs_counts_and_the_c_counts(robot, tmp_path)
     assert seen == set(programs)
 
 
-def test_recursive_form_is_refused_for_chains():
+def test_paper_form_is_refused_for_chains():
     chain = chain_from_urdf(*URDFS["pendulum"])
-    with pytest.raises(InvalidInputError, match="recursive"):
-        generate_chain(chain, form="recursive")
+    with pytest.raises(InvalidInputError, match="not generated for chains"):
+        generate_chain(chain, form="paper")
 
 
 # --- CLI ---------------------------------------------------------------------------------------------
@@ -260,7 +260,6 @@ def test_cli_bake_params_leaves_no_inertia_field(run, tmp_path):
 
 
 @pytest.mark.parametrize("extra, message", [
-    (["--form", "recursive"], "not generated for chains"),
     (["--form", "paper"], "not generated for chains"),
     (["--dof", "3"], "describe the planar arm"),
 ])

@@ -46,7 +46,8 @@ def command(dof, out, form, masses, lengths, gravity, params, bake_params, force
     chain.c). The header comment of every file states its operation counts.
 
     With --urdf FILE or --dh FILE.toml: the same files for that serial chain, plus
-    opc_mass_matrix and opc_bias in central.c (form 'cse' only).
+    opc_mass_matrix and opc_bias in central.c (form 'cse'), or its recursive split
+    (form 'recursive': the spatial quantities crossing each joint are the messages).
     """
     choice = chain_from_options(urdf, dh_file, base, tip, snap, numeric_inertia, symbolic_geometry)
     if choice is not None:
@@ -90,10 +91,11 @@ def _recursive(arm, out, force, add_cost, mul_cost):
 
 def _chain(choice, out, form, bake_params, force, add_cost, mul_cost, source, base, tip):
     """--urdf / --dh: `opcount.codegen.chain.generate_chain`."""
-    from ..codegen.chain import generate_chain
+    from ..codegen.chain import CHAIN_FORMS, generate_chain
 
-    if form != "cse":
-        raise click.BadParameter(f"form {form!r} is not generated for chains yet; use 'cse'", param_hint="'--form'")
+    if form not in CHAIN_FORMS:
+        raise click.BadParameter(f"form {form!r} is not generated for chains; use {' or '.join(CHAIN_FORMS)}",
+                                 param_hint="'--form'")
     check_output_folder(out, force)
     model = f"--{'urdf' if source.endswith('.urdf') else 'dh'} {source}"
     model += "".join(f" --{k} {v}" for k, v in (("base", base), ("tip", tip)) if v)

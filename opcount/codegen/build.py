@@ -351,7 +351,7 @@ class RecursiveLibrary:
         self._workdir = workdir
         if workdir is not None:  # removed with the object (or at exit), explicitly: no ResourceWarning
             weakref.finalize(self, workdir.cleanup)
-        self.dof = self.ffi.typeof("opc_arm_params").fields[0][1].type.length
+        self.dof = self.ffi.typeof("opc_gains").fields[0][1].type.length  # a chain's params may be baked
         self._state = self.ffi.new("opc_joint_state[]", self.dof)
         self._tau = self.ffi.new("double[]", self.dof)
 

@@ -16,13 +16,15 @@ tau = M qdd + h = opc_inverse_dynamics. opc_arm_params holds what is symbolic: p
 origin), ``fv, fc, Ia`` where any joint models them, ``g[3]`` and ``px, py, pz`` with
 symbolic geometry. ``bake_params`` (numeric_inertia) folds the chain's values in and
 exploits their zeros. Each header states `dag_count` of what the function evaluates.
+
+``form="recursive"`` writes the planar recursive layout instead (the same function and templates,
+`opcount.codegen.recursive.generate_recursive`): opc_k<i>_forward / opc_k<i>_backward per joint,
+the spatial quantities that cross each joint as message structs, opc_recursive_control in chain.c.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable, Iterable
-
-import sympy as sp
 
 from ..analysis.analyze import check_cost_weights
 from ..counting.ops import OpCount, dag_count
@@ -41,42 +43,12 @@ from .perjoint import (
     joint_file,
     render_files,
 )
-from .printer import chain_parameter_names
+from .printer import chain_parameter_names, parameter_fields
+from .recursive import generate_recursive
 
 __all__ = ["CHAIN_FORMS", "generate_chain", "parameter_fields"]
 
-CHAIN_FORMS = ("cse",)
-
-_FIELD_NOTES = {
-    "m": "mass of link i+1 (kg)",
-    "mx": "first moment m*c_x of link i+1 in its joint frame (kg m)",
-    "my": "first moment m*c_y (kg m)",
-    "mz": "first moment m*c_z (kg m)",
-    "XX": "inertia of link i+1 about its joint frame's origin, xx (kg m^2)",
-    "XY": "inertia about the origin, xy (kg m^2)",
-    "XZ": "inertia about the origin, xz (kg m^2)",
-    "YY": "inertia about the origin, yy (kg m^2)",
-    "YZ": "inertia about the origin, yz (kg m^2)",
-    "ZZ": "inertia about the origin, zz (kg m^2)",
-    "fv": "viscous friction of joint i+1 (N m s/rad); unused for joints without",
-    "fc": "Coulomb friction of joint i+1 (N m); unused for joints without",
-    "Ia": "armature (rotor inertia) of joint i+1 (kg m^2); unused for joints without",
-    "px": "placement of joint i+1 in frame i, x (m)",
-    "py": "placement of joint i+1 in frame i, y (m)",
-    "pz": "placement of joint i+1 in frame i, z (m)",
-    "g": "gravity vector in the base frame (m/s^2)",
-}
-_ORDER = list(_FIELD_NOTES)
-
-
-def parameter_fields(symbols: Iterable[sp.Symbol]) -> tuple[tuple[str, str], ...]:
-    """The opc_arm_params fields (C declaration, comment) holding `symbols`."""
-    stems = {s.name.rpartition("_")[0] for s in symbols}
-    fields = tuple((f"double {stem}[3];" if stem == "g" else f"double {stem}[OPC_DOF];", _FIELD_NOTES[stem])
-                   for stem in _ORDER if stem in stems)
-    # C forbids an empty struct: a baked model keeps one unused member for a stable API.
-    return fields or (("char unused;", "every parameter is baked in"),)
-
+CHAIN_FORMS = ("cse", "recursive")
 
 def generate_chain(
     chain: Chain,
@@ -96,8 +68,10 @@ def generate_chain(
     Parameters
     ----------
     chain : Chain
-    form : {"cse"}
-        Each quantity once (the correct Newton-Euler program).
+    form : {"cse", "recursive"}
+        ``cse``: each quantity once (the correct Newton-Euler program), the files above.
+        ``recursive``: the program split along the chain, a forward and a backward step per joint
+        (`opcount.codegen.recursive.generate_recursive`: joint_<i>.c, chain.c, opcount_arm.h, ...).
     numeric_inertia : bool
         Bake the chain's inertial, friction and armature values in (``--bake-params``).
     symbolic_geometry, snap
@@ -113,10 +87,11 @@ def generate_chain(
     """
     if not isinstance(chain, Chain):
         raise InvalidInputError(f"generate_chain needs a Chain, got {type(chain).__name__}")
-    if form == "recursive":
-        raise InvalidInputError("form 'recursive' is not generated for chains yet; use 'cse'")
     if form not in CHAIN_FORMS:
         raise InvalidInputError(f"form {form!r} is not generated for chains; choose from {', '.join(CHAIN_FORMS)}")
+    if form == "recursive":
+        return generate_recursive(chain, add_cost, mul_cost, command, progress, numeric_inertia=numeric_inertia,
+                                  symbolic_geometry=symbolic_geometry, snap=snap, source=source)
     add_cost, mul_cost = check_cost_weights(add_cost, mul_cost)
     n = chain.dof
     opts = dict(numeric_inertia=numeric_inertia, symbolic_geometry=symbolic_geometry, snap=snap)

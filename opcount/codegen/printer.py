@@ -22,7 +22,7 @@ a power of a compound base, which would have to repeat the base, is refused.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping
 from functools import lru_cache
 from types import MappingProxyType
 
@@ -33,7 +33,7 @@ from ..dynamics.newton_euler import ArmSymbols
 from ..errors import InvalidInputError
 from ..model.arm import check_dof
 
-__all__ = ["ArmCPrinter", "INPUT_STYLES", "c_double", "chain_parameter_names"]
+__all__ = ["ArmCPrinter", "INPUT_STYLES", "c_double", "chain_parameter_names", "parameter_fields"]
 
 #: How the state reaches the function: an ``opc_inputs *in`` (control) or arrays (inverse dynamics).
 INPUT_STYLES = ("struct", "arrays")
@@ -87,6 +87,37 @@ def chain_parameter_names(symbols) -> dict[sp.Symbol, str]:
         else:
             raise InvalidInputError(f"no C field for parameter {sym}")
     return out
+
+
+_FIELD_NOTES = {
+    "m": "mass of link i+1 (kg)",
+    "mx": "first moment m*c_x of link i+1 in its joint frame (kg m)",
+    "my": "first moment m*c_y (kg m)",
+    "mz": "first moment m*c_z (kg m)",
+    "XX": "inertia of link i+1 about its joint frame's origin, xx (kg m^2)",
+    "XY": "inertia about the origin, xy (kg m^2)",
+    "XZ": "inertia about the origin, xz (kg m^2)",
+    "YY": "inertia about the origin, yy (kg m^2)",
+    "YZ": "inertia about the origin, yz (kg m^2)",
+    "ZZ": "inertia about the origin, zz (kg m^2)",
+    "fv": "viscous friction of joint i+1 (N m s/rad); unused for joints without",
+    "fc": "Coulomb friction of joint i+1 (N m); unused for joints without",
+    "Ia": "armature (rotor inertia) of joint i+1 (kg m^2); unused for joints without",
+    "px": "placement of joint i+1 in frame i, x (m)",
+    "py": "placement of joint i+1 in frame i, y (m)",
+    "pz": "placement of joint i+1 in frame i, z (m)",
+    "g": "gravity vector in the base frame (m/s^2)",
+}
+_ORDER = list(_FIELD_NOTES)
+
+
+def parameter_fields(symbols: Iterable[sp.Symbol]) -> tuple[tuple[str, str], ...]:
+    """The opc_arm_params fields (C declaration, comment) holding `symbols`."""
+    stems = {s.name.rpartition("_")[0] for s in symbols}
+    fields = tuple((f"double {stem}[3];" if stem == "g" else f"double {stem}[OPC_DOF];", _FIELD_NOTES[stem])
+                   for stem in _ORDER if stem in stems)
+    # C forbids an empty struct: a baked model keeps one unused member for a stable API.
+    return fields or (("char unused;", "every parameter is baked in"),)
 
 
 class ArmCPrinter(C99CodePrinter):
