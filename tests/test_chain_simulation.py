@@ -124,11 +124,35 @@ def test_costs_follow_the_chain_counts(ur5):
     assert honest.resolve("distributed", chain)[1] == pytest.approx(max(cse) * 1e-6)
 
 
-@pytest.mark.parametrize("name", ["recursive", "paper"])
-def test_planar_only_controllers_are_refused(ur5, name):
+def test_planar_only_controllers_are_refused(ur5):
     chain, _ = ur5
     with pytest.raises(InvalidInputError, match="not available for a chain"):
-        simulate(default_scenario(chain, duration=0.01), [name])
+        simulate(default_scenario(chain, duration=0.01), ["paper"])
+
+
+@pytest.mark.parametrize("robot", ["ur5", "pendulum"])
+def test_recursive_controller_runs_the_central_trajectory(robot):
+    """The recursive split computes the same torques (every quantity once, in sweeps): at the same
+    T_s and T_d its closed loop is the central controller's."""
+    path, base, tip = URDFS[robot]
+    chain = chain_from_urdf(path, base=base, tip=tip)
+    scenario = default_scenario(chain, duration=0.5, initial_error=0.05)
+    result = simulate(scenario, ["recursive", "central"], Timing(accounting="honest"))
+    rec, cen = result.run("recursive"), result.run("central")
+    assert rec.backend == "c" and rec.diverged is None and cen.diverged is None
+    assert rec.td == cen.td  # no hop latency: the sweeps cost exactly the central controller's work
+    np.testing.assert_allclose(rec.q, cen.q, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(rec.tau, cen.tau, rtol=0, atol=1e-9 * max(1.0, np.abs(cen.tau).max()))
+
+
+def test_recursive_delay_is_both_sweeps_and_their_hops(ur5):
+    chain, _ = ur5
+    steps = sum(c.ops.cost(1, 4) for c in analyze(chain, "recursive", control_law=True).controllers)
+    T, H = 1e-6, 2e-5
+    for accounting in ("honest", "paper"):
+        ts, td, cost, basis = Timing(accounting, T, hop_latency=H).resolve("recursive", chain)
+        assert cost == steps and td == pytest.approx(steps * T + 2 * (6 - 1) * H) and ts == td
+        assert "10 hops" in basis
 
 
 def test_divergence_is_a_status(ur5):
@@ -177,7 +201,6 @@ def test_cli_ur5_every_controller_json(tmp_path):
 
 
 @pytest.mark.parametrize("args, message", [
-    (["-c", "recursive"], "planar arm's only"),
     (["-c", "paper"], "planar arm's only"),
     (["--dof", "3"], "describe the planar arm"),
     (["--backend", "python"], "generated C only"),
@@ -191,6 +214,16 @@ def test_cli_bad_input_one_line(args, message):
     assert done.exit_code == 2
     lines = done.output.strip().splitlines()
     assert len(lines) == 1 and message in lines[0], done.output
+
+
+def test_cli_simulates_the_recursive_controller(tmp_path):
+    path = URDFS["pendulum"][0]
+    done = CliRunner().invoke(main, ["simulate", "--urdf", str(path), "--duration", "0.05", "-c", "recursive",
+                                     "-c", "central", "--hop-latency", "1e-4", "--format", "json"])
+    assert done.exit_code == 0, done.output
+    runs = {r["controller"]: r for r in json.loads(done.stdout)["runs"]}
+    assert runs["recursive"]["status"] == "ok"
+    assert runs["recursive"]["td"] == pytest.approx(runs["central"]["td"] + 2 * 1e-4)
 
 
 def test_chain_pid_loop_in_c_equals_the_python_loop(ur5):

@@ -26,7 +26,8 @@ __all__ = ["command"]
 # The simulation core (numpy, cffi, the compiled controllers) and matplotlib are imported
 # inside the command: every `opcount` invocation loads this module.
 _CONTROLLERS = ("distributed", "central", "pid", "paper")
-_CHAIN_CONTROLLERS = ("distributed", "central", "pid")  # opcount.simulation.chain.CHAIN_CONTROLLERS
+_CHAIN_CONTROLLERS = ("distributed", "central", "pid", "recursive")  # opcount.simulation.chain.CHAIN_CONTROLLERS
+_CHAIN_DEFAULT = ("distributed", "central", "pid")  # 'recursive' on request, as for the planar arm
 
 
 def _number(ctx, param, value):
@@ -172,7 +173,7 @@ def command(dof, masses, lengths, gravity, params, controllers, duration, accoun
     if hop_latency < 0:
         raise click.BadParameter(f"must be >= 0, got {hop_latency:g}", param_hint="'--hop-latency'")
     timing = sim.Timing(accounting, time_per_unit, ts, td, add_cost, mul_cost, hop_latency)
-    names = tuple(dict.fromkeys(controllers)) or (_CHAIN_CONTROLLERS if chain else _CONTROLLERS)
+    names = tuple(dict.fromkeys(controllers)) or (_CHAIN_DEFAULT if chain else _CONTROLLERS)
     if sweep is not None:
         result = sim.sweep_time_per_unit(scenario, sweep, names, timing, plant_step, backend, divergence_limit,
                                          progress=track)

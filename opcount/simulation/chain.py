@@ -9,7 +9,9 @@ Everything is the chain's generated C (`opcount.codegen.chain.generate_chain`, f
 
 * ``central``: ``opc_central_control``; ``distributed``: ``opc_joint_<i>_control``, one call per
   joint (the joint files are compiled only when asked for);
-* ``pid``: the planar arm's C loop (`pidloop.pid_loop_text`), compiled into plant.c.
+* ``pid``: the planar arm's C loop (`pidloop.pid_loop_text`), compiled into plant.c;
+* ``recursive``: ``opc_recursive_control`` of the form ``recursive`` folder
+  (`generate_chain(chain, "recursive")`, forward 1..N then backward N..1), as for the planar arm.
 
 The parameter struct is filled from the derivation's own values (`derive_chain(...).parameters`:
 mass, first moments, inertia about the joint frame's origin, gravity). A library is built once per
@@ -27,20 +29,21 @@ from typing import Any
 
 import numpy as np
 
-from ..codegen.build import CompiledArm, find_compiler, load_generated
+from ..codegen.build import CompiledArm, RecursiveLibrary, find_compiler, load_generated
 from ..codegen.chain import generate_chain
 from ..codegen.printer import chain_parameter_names
+from ..codegen.recursive import load_recursive
 from ..dynamics.spatial import derive_chain
 from ..errors import InvalidInputError, OpcountError
 from ..model.chain import Chain
 from .pidloop import pid_loop_cdef, pid_loop_text
 from .plant import cache_dir, keep_in_cache, solve_rk4_source
 
-__all__ = ["CHAIN_CONTROLLERS", "ChainPlant", "chain_library", "make_chain_plant", "chain_mass_matrix",
-           "check_chain_backend"]
+__all__ = ["CHAIN_CONTROLLERS", "ChainPlant", "chain_library", "chain_recursive_library", "make_chain_plant",
+           "chain_mass_matrix", "check_chain_backend"]
 
-#: What a chain can be simulated under (``paper`` and ``recursive`` are the planar arm's).
-CHAIN_CONTROLLERS = ("distributed", "central", "pid")
+#: What a chain can be simulated under (``paper`` is the planar arm's).
+CHAIN_CONTROLLERS = ("distributed", "central", "pid", "recursive")
 
 _FILL = """    double Mf[N * N], L[N][N], b[N];
     int i, j, k;
@@ -98,6 +101,14 @@ def chain_library(chain: Chain, part: str) -> tuple[CompiledArm, Any]:
     return compiled, _parameters(compiled, chain)
 
 
+@lru_cache(maxsize=8)
+def chain_recursive_library(chain: Chain) -> tuple[RecursiveLibrary, Any]:
+    """The compiled recursive split of `chain` (`generate_chain(chain, "recursive")`) and a filled
+    ``opc_arm_params``, once per chain and process. Raises `OpcountError` (no compiler, a build failure)."""
+    lib = load_recursive(generate_chain(chain, "recursive"))
+    return lib, _parameters(lib, chain)
+
+
 def _cache_paths(code, part: str) -> tuple[Path, Path] | None:
     """Where the library of (`code`, `part`) is kept in the plant's cache folder, keyed by the
     generated text, plant.c and the compiler; None if there is no usable cache (best effort)."""
@@ -112,7 +123,7 @@ def _cache_paths(code, part: str) -> tuple[Path, Path] | None:
     return stem.with_suffix(".so"), stem.with_suffix(".cdef")
 
 
-def _parameters(compiled: CompiledArm, chain: Chain):
+def _parameters(compiled: CompiledArm | RecursiveLibrary, chain: Chain):
     """``opc_arm_params`` with the chain's values (what is symbolic in the generated C)."""
     ffi = compiled.ffi
     params = ffi.new("opc_arm_params *")
@@ -123,7 +134,8 @@ def _parameters(compiled: CompiledArm, chain: Chain):
     fields = {name for name, _ in ffi.typeof("opc_arm_params").fields}
     for sym, c_name in names.items():
         stem, idx = c_name[3:-1].split("[")
-        getattr(params, stem)[int(idx)] = float(values[sym])
+        if stem in fields:  # a recursive folder's struct holds the control law's parameters only
+            getattr(params, stem)[int(idx)] = float(values[sym])
     if "g" in fields and not any(s.name.startswith("g_") for s in values):
         params.g[0:3] = list(chain.gravity)
     return params

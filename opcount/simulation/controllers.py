@@ -167,12 +167,17 @@ def _chain_counts(chain: Chain, form: str):
 def _chain_cost(controller: str, chain: Chain, accounting: str, add_cost, mul_cost):
     """(ControllerCost, joint costs or None) of a chain's controller, as for the planar arm:
     ``paper`` inlined trees per joint and central the sum of them (C_Tc); ``honest`` cse per
-    joint and the shared central form. Only distributed, central and pid exist for a chain."""
-    if controller not in ("distributed", "central", "pid"):
+    joint and the shared central form; ``recursive`` all 2N steps of its split in sequence under
+    either. Only distributed, central, pid and recursive exist for a chain."""
+    if controller not in ("distributed", "central", "pid", "recursive"):
         raise InvalidInputError(f"controller {controller!r} is not available for a chain (the planar arm's "
-                                f"only); choose from distributed, central, pid")
+                                f"only); choose from distributed, central, pid, recursive")
     if accounting not in ACCOUNTINGS:
         raise InvalidInputError(f"unknown accounting {accounting!r}; choose from {', '.join(ACCOUNTINGS)}")
+    if controller == "recursive":  # as the planar arm's: the sweeps run one step after another
+        ops = sum((c.ops for c in _chain_counts(chain, "recursive")), OpCount(0, 0, 0))
+        return (ControllerCost(controller, accounting, ops, ops.cost(add_cost, mul_cost),
+                               "recursive: all 2N steps in sequence (every quantity once)"), None)
     if controller == "pid":
         unit = PID_OPS.cost(add_cost, mul_cost)
         return (ControllerCost("pid", accounting, PID_OPS, unit, "one PID joint: 5 adds, 4 mults"),
@@ -550,8 +555,9 @@ def _make_controller(name: str, arm: PlanarArm, kp, kv, pid_gains, backend: str)
 
 def _chain_controller(name: str, chain: Chain, kp, kv, pid_gains, backend: str):
     """A chain's controller: its generated ``opc_central_control`` or ``opc_joint_<i>_control``
-    (compiled only as needed), or PID (its whole loop in C with the plant: `pidloop`)."""
-    from .chain import CHAIN_CONTROLLERS, chain_library, check_chain_backend
+    (compiled only as needed), ``opc_recursive_control`` of its recursive split, or PID (its whole
+    loop in C with the plant: `pidloop`)."""
+    from .chain import CHAIN_CONTROLLERS, chain_library, chain_recursive_library, check_chain_backend
 
     check_chain_backend(backend)
     if name not in CHAIN_CONTROLLERS:
@@ -562,6 +568,15 @@ def _chain_controller(name: str, chain: Chain, kp, kv, pid_gains, backend: str):
             raise InvalidInputError("pid needs gains (see default_pid_gains)")
         chain_library(chain, "central")  # its C loop is in the plant's library (built here if not yet)
         return PIDController(*map(tuple, pid_gains), backend="c"), None
+    if name == "recursive":
+        lib, p = chain_recursive_library(chain)
+        k = lib.ffi.new("opc_gains *", {"kp": [float(v) for v in kp], "kv": [float(v) for v in kv]})
+
+        def sweeps(q, qd, q_des, qd_des, qdd_des):
+            return lib.control(p, k, q, qd, q_des, qd_des, qdd_des)
+
+        law = ControlLaw("recursive", "c", lambda i, *x: sweeps(*x)[i - 1], sweeps, sweeps, (lib, p, k))
+        return ModelBasedController(name, law, True, chain.dof), None
     compiled, params = chain_library(chain, "central" if name == "central" else "joints")
     ffi, n = compiled.ffi, chain.dof
     gains = ffi.new("opc_gains *", {"kp": [float(v) for v in kp], "kv": [float(v) for v in kv]})
