@@ -130,6 +130,21 @@ def test_planar_only_controllers_are_refused(ur5):
         simulate(default_scenario(chain, duration=0.01), ["paper"])
 
 
+def test_a_chain_too_long_to_compile_is_refused_before_any_work():
+    import time
+
+    from opcount.model.families import family_chain
+    from opcount.simulation.simulate import MAX_COMPILED_CHAIN_DOF
+
+    chain = family_chain("spatial", MAX_COMPILED_CHAIN_DOF + 1)
+    start = time.perf_counter()
+    for controllers in (["pid"], ["central"]):  # the plant alone is generated C
+        with pytest.raises(InvalidInputError) as exc:
+            simulate(default_scenario(chain, duration=0.01), controllers)
+        assert f"above {MAX_COMPILED_CHAIN_DOF}" in str(exc.value) and "\n" not in str(exc.value)
+    assert time.perf_counter() - start < 5  # refused up front: generating it would take a minute
+
+
 @pytest.mark.parametrize("robot", ["ur5", "pendulum"])
 def test_recursive_controller_runs_the_central_trajectory(robot):
     """The recursive split computes the same torques (every quantity once, in sweeps): at the same

@@ -69,6 +69,7 @@ __all__ = [
     "DEFAULT_DIVERGENCE_LIMIT",
     "MAX_SAMPLES",
     "MAX_COMPILED_DOF",
+    "MAX_COMPILED_CHAIN_DOF",
     "COMPILED_CONTROLLERS",
     "check_build",
     "MAX_PLANT_STEPS",
@@ -100,6 +101,9 @@ MAX_SAMPLES = 2_000_000
 #: all (N files of O(N) statements), and at N = 100 generating and compiling them takes minutes
 #: (docs/build_times.md); beyond it `check_build` refuses the C backend.
 MAX_COMPILED_DOF = 100
+#: A chain's plant is generated C (M(q) and the bias, whatever the controller): spatial family,
+#: generate + gcc -O2 of central.c: 6 + 5 s at 12 joints, 34 + 55 s at 24, 112 + 340 s at 48.
+MAX_COMPILED_CHAIN_DOF = 24
 #: The controllers that run generated C.
 COMPILED_CONTROLLERS = ("distributed", "central", "paper", "recursive")
 MAX_PLANT_STEPS = 10_000_000  # for N <= 3; 3e7 / N above (`max_plant_steps`)
@@ -692,13 +696,22 @@ def _check_inputs(scenario, controllers, timing, plant_step, backend, divergence
         from .chain import check_chain_backend
 
         check_chain_backend(backend)
-    check_build(names, scenario.arm.dof, backend)
+    check_build(names, scenario.arm.dof, backend, isinstance(scenario.arm, Chain))
     return names, _time("plant step", plant_step, positive=True), limit
 
 
-def check_build(controllers: Sequence[str], dof: int, backend: str) -> None:
-    """Refuse, before anything is generated, a run whose controllers' C would take gcc too long:
-    an N above `MAX_COMPILED_DOF` with a model-based controller on the C backend (``auto`` or ``c``)."""
+def check_build(controllers: Sequence[str], dof: int, backend: str, chain: bool = False) -> None:
+    """Refuse, before anything is generated, a run whose C would take gcc too long: for the
+    planar arm an N above `MAX_COMPILED_DOF` with a model-based controller on the C backend
+    (``auto`` or ``c``); for a chain, whose plant is generated C too, an N above
+    `MAX_COMPILED_CHAIN_DOF` whatever the controllers."""
+    if chain:
+        if dof <= MAX_COMPILED_CHAIN_DOF:
+            return
+        raise InvalidInputError(
+            f"a chain of {dof} joints is above {MAX_COMPILED_CHAIN_DOF}, the largest whose generated plant "
+            f"(M(q), bias) and controllers are compiled for a simulation: at 48 joints generating takes "
+            f"about 2 minutes and gcc about 6 on central.c alone; use fewer joints")
     compiled = [name for name in controllers if name in COMPILED_CONTROLLERS]
     if backend == "python" or not compiled or dof <= MAX_COMPILED_DOF:
         return
