@@ -56,16 +56,23 @@ def command(dof, forms, add_cost, mul_cost, control_law, time_per_unit, hop_late
         if dof is not None:
             raise click.UsageError("--dof does not apply with --urdf/--dh (the file fixes N)")
         if timing:
-            raise InvalidInputError("the timing model and load balancing (--time-per-unit, --hop-latency, "
-                                    "--per-scalar, --topology, --plot) are planar-arm only so far")
+            from ..distributed.workload import chain_workload
+
+            arm = chain_workload(choice.chain, control_law, **choice.analysis_options)
+            _timing(arm, forms or arm.forms, add_cost, mul_cost, time_per_unit, hop_latency, per_scalar,
+                    topology or "chain", plot, fmt, output)
+            return
         comparison = compare_forms(choice.chain, forms or None, add_cost, mul_cost, control_law,
                                    **choice.analysis_options)
         title = f"opcount compare: {comparison.header}; cost = {add_cost}*adds + {mul_cost}*mults"
         emit(comparison.to_pandas(), comparison.to_dict(), fmt, output, None, comparison.notes, title)
         return
     dof = DEFAULT_DOF if dof is None else dof
-    if any(v is not None for v in (time_per_unit, hop_latency, per_scalar, topology, plot)):
-        _timing(dof, forms or FORMS, add_cost, mul_cost, control_law, time_per_unit, hop_latency, per_scalar,
+    if timing:
+        from ..distributed.workload import planar_workload
+
+        arm = planar_workload(dof, control_law)
+        _timing(arm, forms or FORMS, add_cost, mul_cost, time_per_unit, hop_latency, per_scalar,
                 topology or "chain", plot, fmt, output)
         return
     comparison = compare_forms(dof, forms or FORMS, add_cost, mul_cost, control_law)
@@ -90,16 +97,16 @@ def _seconds(param, value):
         raise click.BadParameter(str(exc), param=param) from None
 
 
-def _timing(dof, forms, add_cost, mul_cost, control_law, time_per_unit, hop_latency, per_scalar, topology,
-            plot, fmt, output):
-    """Latency and period per form (plus the load-balanced schedules); optionally the sweep figure."""
+def _timing(arm, forms, add_cost, mul_cost, time_per_unit, hop_latency, per_scalar, topology, plot, fmt, output):
+    """Latency and period per form (plus the load-balanced schedules) of the `Workload` `arm`;
+    optionally the sweep figure."""
     from ..distributed.schedules import compare_timing, timing_sweep
     from ..distributed.timing import TimingModel, time_form
 
     model = TimingModel(DEFAULT_TIME_PER_UNIT if time_per_unit is None else time_per_unit,
                         hop_latency or 0, per_scalar or 0,
                         add_cost, mul_cost)
-    comparison = compare_timing(dof, model, topology, forms, control_law,
+    comparison = compare_timing(arm, model, topology, forms,
                                 progress=lambda steps: track(steps, len(steps), "timing schemes"))
     summary = dict(comparison.summary())
     for objective in ("period", "latency"):
@@ -110,18 +117,18 @@ def _timing(dof, forms, add_cost, mul_cost, control_law, time_per_unit, hop_late
             summary[f"balanced_{objective}_bound_from"] = info["bound_status"]
             summary[f"balanced_{objective}_gap"] = info["gap"]
             summary[f"balanced_{objective}_heuristic_gap"] = info["heuristic_gap"]
-    title = (f"opcount compare: {dof}R arm on a {topology}; {_time(model.time_per_unit)} per cost unit, "
+    title = (f"opcount compare: {arm.label} on a {topology}; {_time(model.time_per_unit)} per cost unit, "
              f"hop {_time(model.hop_latency)} + {_time(model.per_scalar)} per scalar; "
              f"cost = {add_cost}*adds + {mul_cost}*mults")
     if plot is not None:
         top = 2 * model.hop_latency if model.hop_latency else (
-            time_form(dof, "central", model, topology, control_law).latency or 1)
+            time_form(arm, "central", model, topology).latency or 1)
         grid = [top * k / 10 for k in range(11)]
-        sweep = timing_sweep(dof, grid, model, topology, forms, control_law, balance=True,
+        sweep = timing_sweep(arm, grid, model, topology, forms, balance=True,
                              progress=lambda xs: track(xs, len(xs), "hop latencies"))
         from ..plots.timing import save_timing_figure, timing_figure
 
-        save_timing_figure(timing_figure(sweep, f"{dof}R arm, {topology}, {_time(model.time_per_unit)} per cost unit"),
+        save_timing_figure(timing_figure(sweep, f"{arm.label}, {topology}, {_time(model.time_per_unit)} per cost unit"),
                            plot)
         note(f"wrote {plot}")
     emit(comparison.to_pandas(), comparison.to_dict(), fmt, output, summary, comparison.notes, title,

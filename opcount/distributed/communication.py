@@ -40,12 +40,11 @@ from numbers import Real
 import pandas as pd
 import sympy as sp
 
-from ..counting.forms import check_form, controller_counts, form_program
 from ..counting.ops import OpCount
 from ..dynamics.program import Quantity
 from ..dynamics.signals import Signals
 from ..errors import InvalidInputError, OpcountError
-from ..model.arm import check_dof
+from .workload import Workload, workload
 
 __all__ = [
     "TOPOLOGIES",
@@ -222,10 +221,10 @@ class Plan:
 class _Builder:
     """Places compute tasks and routes what they need; frozen into a `Plan` at the end."""
 
-    def __init__(self, dof: int, topology: str) -> None:
+    def __init__(self, dof: int, signals: Signals, topology: str) -> None:
         self.dof = dof
         self.topology = topology
-        self.signals = _signals(dof)
+        self.signals = signals
         # value -> {node: event at which it became available there (None: sampled at time 0)}
         self.holders: dict[sp.Symbol, dict[int, str | None]] = {s: {j: None} for s, j in self.signals.home.items()}
         self.tasks: dict[str, dict] = {}
@@ -311,11 +310,6 @@ class _Builder:
         return Plan(self.dof, form, self.topology, control_law, _topological(tasks), tuple(deliveries))
 
 
-@lru_cache(maxsize=8)
-def _signals(dof: int) -> Signals:
-    return Signals(dof)  # one per N: its tables are built once, not once per plan
-
-
 _WIRES: dict[int, tuple] = {}  # id(quantity) -> (weak reference to it, its wires): does not keep programs alive
 
 
@@ -354,33 +348,31 @@ def _topological(tasks: list[Task]) -> tuple[Task, ...]:
     return tuple(by_name[n] for n in done)
 
 
-def build_plan(dof: int, segments: Iterable[SegmentSpec], topology: str = "chain", control_law: bool = False,
-               form: str = "custom") -> Plan:
+def build_plan(arm: int | Workload, segments: Iterable[SegmentSpec], topology: str = "chain",
+               control_law: bool = False, form: str = "custom") -> Plan:
     """Route the messages that compute tasks `segments` (placed in this order) need.
 
-    Every quantity a segment reads must be computed by itself or by an earlier
-    segment; torques are delivered to their joints.
+    `arm` is the planar arm's N or a `Workload` (`opcount.distributed.workload`). Every quantity
+    a segment reads must be computed by itself or by an earlier segment; torques are delivered
+    to their joints.
     """
-    from ..dynamics.newton_euler import derive_program
-
+    work = workload(arm, control_law)
     check_topology(topology)
-    builder = _Builder(dof, topology)
+    builder = _Builder(work.dof, work.signals, topology)
     for spec in segments:
         builder.add_segment(spec)
-    return builder.freeze(form, control_law, derive_program(dof, "correct", control_law).outputs)
+    return builder.freeze(form, work.control_law, work.program.outputs)
 
 
-def form_segments(dof: int, form: str, control_law: bool = False) -> list[SegmentSpec]:
+def form_segments(arm: int | Workload, form: str, control_law: bool = False) -> list[SegmentSpec]:
     """Compute tasks of `form`: one per controller for the paper's scheme, one central
     task, or the forward and backward steps of the recursive split."""
-    check_form(form)
+    work = workload(arm, control_law)
+    work.check_form(form)
     if form == "recursive":
-        from ..counting.recursive import recursive_scheme
-
-        steps = recursive_scheme(dof, control_law).steps
-        return [SegmentSpec(s.name, s.controller, s.quantities, s.ops) for s in steps]
-    program = form_program(dof, form, control_law)
-    counts = controller_counts(dof, form, control_law)
+        return [SegmentSpec(s.name, s.controller, s.quantities, s.ops) for s in work.scheme.steps]
+    program = work.form_program(form)
+    counts = work.controller_counts(form)
     if form == "central":
         return [SegmentSpec("central", CENTRAL_NODE, program.quantities, counts[0].ops)]
     return [
@@ -389,9 +381,9 @@ def form_segments(dof: int, form: str, control_law: bool = False) -> list[Segmen
     ]
 
 
-@lru_cache(maxsize=256)
-def communication_plan(dof: int, form: str, topology: str = "chain", control_law: bool = False) -> Plan:
-    """The task list of one control cycle of `form` on `topology`.
+def communication_plan(arm: int | Workload, form: str, topology: str = "chain", control_law: bool = False) -> Plan:
+    """The task list of one control cycle of `form` on `topology`, for the planar arm's N or a
+    `Workload` (a chain's: `opcount.distributed.workload.chain_workload`).
 
     Examples
     --------
@@ -399,17 +391,18 @@ def communication_plan(dof: int, form: str, topology: str = "chain", control_law
     >>> plan.scalars_on(("link", 1, 2)), plan.scalars_on(("link", 2, 1)), plan.rounds
     (4, 4, 4)
     """
-    dof = check_dof(dof)
-    try:
-        check_form(form)
-    except ValueError as exc:
-        raise InvalidInputError(str(exc)) from None
+    work = workload(arm, control_law)
+    work.check_form(form)
     check_topology(topology)
-    builder = _Builder(dof, topology)
-    for spec in form_segments(dof, form, control_law):
+    return _plan(work, form, topology)
+
+
+@lru_cache(maxsize=256)
+def _plan(work: Workload, form: str, topology: str) -> Plan:
+    builder = _Builder(work.dof, work.signals, topology)
+    for spec in form_segments(work, form):
         builder.add_segment(spec)
-    outputs = form_program(dof, form, control_law).outputs
-    return builder.freeze(form, control_law, outputs)
+    return builder.freeze(form, work.control_law, work.form_program(form).outputs)
 
 
 def run_plan(plan: Plan, arm, q, qd, qdd):

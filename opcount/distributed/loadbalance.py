@@ -47,15 +47,12 @@ import pandas as pd
 import sympy as sp
 
 from ..counting.ops import dag_count
-from ..counting.recursive import recursive_scheme
-from ..dynamics.newton_euler import derive_program
 from ..dynamics.program import Quantity
-from ..dynamics.signals import Signals
 from ..errors import InvalidInputError
-from ..model.arm import check_dof
 from ..quiet import captured_fds
 from .communication import SegmentSpec, build_plan, check_topology, communication_plan
 from .timing import TimingModel, TimingResult, time_form, time_plan
+from .workload import Workload, workload
 
 __all__ = ["OBJECTIVES", "MILP_MAX_DOF", "MILP_NODE_LIMIT", "Balance", "balance", "sweep_candidates", "list_candidates",
            "period_bound", "simple_period_bound", "segments_from_nodes"]
@@ -165,20 +162,20 @@ def _spec(run: list[Quantity], node: int, count: dict[int, int]) -> SegmentSpec:
     return SegmentSpec(f"K{node}.{count[node]}", node, tuple(run), dag_count(run))
 
 
-def _price(dof, specs, model, topology, control_law, label) -> TimingResult:
-    plan = build_plan(dof, specs, topology, control_law, form=label)
+def _price(work, specs, model, topology, label) -> TimingResult:
+    plan = build_plan(work, specs, topology, form=label)
     return time_plan(plan, model, label)
 
 
-def _busy_key(dof, specs, model, topology, control_law) -> tuple:
+def _busy_key(work, specs, model, topology) -> tuple:
     """(period, sum of squared busy times): the period without scheduling, and a tie-breaker
     that rewards evening out the load."""
-    return _busy(dof, specs, model, topology, control_law)[0]
+    return _busy(work, specs, model, topology)[0]
 
 
-def _busy(dof, specs, model, topology, control_law) -> tuple[tuple, tuple]:
+def _busy(work, specs, model, topology) -> tuple[tuple, tuple]:
     """`_busy_key` and the busiest resource (``("cpu", k)``, ``("link", k, k+1)`` or ``("bus",)``)."""
-    plan = build_plan(dof, specs, topology, control_law)
+    plan = build_plan(work, specs, topology)
     busy: dict[tuple, Real] = {}
     for t in plan.tasks:
         busy[t.resource] = busy.get(t.resource, 0) + model.duration(t)
@@ -238,10 +235,13 @@ def _greedy_cuts(prefix: np.ndarray, rec_cuts: Sequence[int], dof: int, bound: f
     return [0, *fronts, *reversed(backs), L]
 
 
-def sweep_candidates(dof: int, model: TimingModel, topology: str = "chain", control_law: bool = False,
+def sweep_candidates(arm: int | Workload, model: TimingModel, topology: str = "chain", control_law: bool = False,
                      max_passes: int | None = None) -> list[tuple[str, list[int]]]:
-    """Node per quantity (in the recursive sweep order) of the tuned sweep partitions."""
-    scheme = recursive_scheme(dof, control_law)
+    """Node per quantity (in the recursive sweep order) of the tuned sweep partitions
+    (`arm`: the planar arm's N or a `Workload`)."""
+    work = workload(arm, control_law)
+    dof = work.dof
+    scheme = work.scheme
     order = scheme.sweep_order
     seq = _sweep_nodes(dof)
     costs = [float(q_cost(q, model)) for q in order]  # cost units: the cut search is scale-free
@@ -271,13 +271,13 @@ def sweep_candidates(dof: int, model: TimingModel, topology: str = "chain", cont
                 load[node] += prefix[c[blk + 1]] - prefix[c[blk]]
             return (max(load), sum(v * v for v in load))
         nodes = _nodes_from_cuts(c, seq, len(order))
-        return _busy_key(dof, segments_from_nodes(order, nodes), model, topology, control_law)
+        return _busy_key(work, segments_from_nodes(order, nodes), model, topology)
 
     small = free_comm or dof <= 6  # each trial is cheap: search wider
     if max_passes is None:
         max_passes = 50 if small else 2
     if not small:  # each trial routes every message of a plan (0.3 s at N = 200): only moves that can help
-        return [(label, _nodes_from_cuts(_bottleneck_search(cuts, seq, order, model, topology, control_law, dof,
+        return [(label, _nodes_from_cuts(_bottleneck_search(cuts, seq, order, model, topology, work,
                                                             max_passes * _TRIALS_PER_PASS), seq, len(order)))
                 for label, cuts in starts]
     deltas = (1, -1, 2, -2, 3, -3)
@@ -307,15 +307,14 @@ def sweep_candidates(dof: int, model: TimingModel, topology: str = "chain", cont
 _TRIALS_PER_PASS = 24
 
 
-def _bottleneck_search(cuts, seq, order, model, topology, control_law, dof, budget: int) -> list[int]:
+def _bottleneck_search(cuts, seq, order, model, topology, work, budget: int) -> list[int]:
     """Local search on the cuts, trying only moves of cuts that bound a block on the busiest
     resource (a processor, or the two ends of the busiest link): a move elsewhere cannot lower the
     period. At most `budget` plans are built; the first improving move is taken each time."""
     cuts = list(cuts)
 
     def busy(c):
-        return _busy(dof, segments_from_nodes(order, _nodes_from_cuts(c, seq, len(order))), model, topology,
-                     control_law)
+        return _busy(work, segments_from_nodes(order, _nodes_from_cuts(c, seq, len(order))), model, topology)
 
     best, neck = busy(cuts)
     trials = 0
@@ -350,11 +349,12 @@ def q_cost(qty: Quantity, model: TimingModel) -> Real:
 # -- list scheduler (latency) ------------------------------------------------------------------
 
 
-def list_candidates(dof: int, model: TimingModel, topology: str = "chain", control_law: bool = False,
+def list_candidates(arm: int | Workload, model: TimingModel, topology: str = "chain", control_law: bool = False,
                     weights: Sequence[float] = (0.5, 1.0, 2.0, 4.0)) -> list[tuple[str, list[SegmentSpec]]]:
-    """Compute tasks of list schedules (one per weight of the communication estimate)."""
-    program = derive_program(dof, "correct", control_law)
-    signals = Signals(dof)
+    """Compute tasks of list schedules (one per weight of the communication estimate;
+    `arm`: the planar arm's N or a `Workload`)."""
+    work = workload(arm, control_law)
+    dof, program, signals = work.dof, work.program, work.signals
     quantities = program.quantities
     index = {q.symbol: k for k, q in enumerate(quantities)}
     wires = [sorted({w for s in q.operands if (w := signals.wire(s)) is not None}, key=signals.state_order)
@@ -435,7 +435,7 @@ def _segments_from_schedule(quantities, wires, placed, signals) -> list[SegmentS
 # -- MILP lower bound (period) -----------------------------------------------------------------
 
 
-def period_bound(dof: int, model: TimingModel, topology: str = "chain", control_law: bool = False,
+def period_bound(arm: int | Workload, model: TimingModel, topology: str = "chain", control_law: bool = False,
                  time_limit: float = 60.0, node_limit: int | None = None) -> tuple[Real | None, str, list[int] | None]:
     """Lower bound on the period of every single-copy assignment, by `scipy.optimize.milp`.
 
@@ -453,8 +453,8 @@ def period_bound(dof: int, model: TimingModel, topology: str = "chain", control_
     from scipy.optimize import Bounds, LinearConstraint, milp
     from scipy.sparse import coo_matrix
 
-    program = derive_program(dof, "correct", control_law)
-    signals = Signals(dof)
+    work = workload(arm, control_law)
+    dof, program, signals = work.dof, work.program, work.signals
     Q = list(program.quantities)
     qi = {q.symbol: k for k, q in enumerate(Q)}
     # Sorted, not sets: sympy symbols hash by string, and set order would change the MILP (and
@@ -602,37 +602,58 @@ def _solver_status(res) -> str:
         else text
 
 
-def simple_period_bound(dof: int, model: TimingModel, topology: str = "chain", control_law: bool = False) -> Real:
+def simple_period_bound(arm: int | Workload, model: TimingModel, topology: str = "chain",
+                        control_law: bool = False) -> Real:
     """A lower bound on the period of every scheme, replicated or not.
 
-    Some controller does at least 1/N of the shared program's work. For N >= 2 every
-    link direction of the chain carries at least one message of at least one scalar
-    (tau_N at K_N reads joint 1's state, tau_1 at K_1 reads joint N's); on a bus every
-    node sends at least one (every other joint's torque reads its state).
+    Some controller does at least 1/N of the shared program's work. A link direction of the
+    chain carries at least one message of at least one scalar if some torque tau_j reads a
+    joint's state sampled on the other side of it; on a bus, node k sends at least one if
+    another joint's torque reads joint k's state. (For the planar arm with N >= 2 that is every
+    link direction and every node: tau_N reads joint 1's state, tau_1 reads joint N's.)
     """
-    total = sum(q_cost(q, model) for q in derive_program(dof, "correct", control_law).quantities) * model.time_per_unit
+    work = workload(arm, control_law)
+    dof = work.dof
+    total = sum(q_cost(q, model) for q in work.program.quantities) * model.time_per_unit
     integral = all(isinstance(getattr(model, k), int)
                    for k in ("time_per_unit", "hop_latency", "per_scalar", "add_cost", "mul_cost"))
     cpu = -(-total // dof) if integral else total / dof
     if dof == 1:
         return cpu
     message = model.hop_latency + model.per_scalar
-    return max(cpu, message if topology == "chain" else dof * message)
+    reads = _state_homes(work)  # joint j -> the nodes whose sampled state tau_j reads
+    if topology == "chain":
+        crossing = any(min(homes, default=j) < j or max(homes, default=j) > j for j, homes in reads.items())
+        return max(cpu, message) if crossing else cpu
+    senders = {k for j, homes in reads.items() for k in homes if k != j}
+    return max(cpu, len(senders) * message)
+
+
+def _state_homes(work: Workload) -> dict[int, set[int]]:
+    """Per joint j, the nodes that sample an input tau_j reads (through its ancestors)."""
+    program, signals = work.program, work.signals
+    out = {}
+    for j, tau in enumerate(program.outputs, start=1):
+        wires = (signals.wire(leaf) for leaf in program.input_leaves([tau]))
+        out[j] = {signals.home[w] for w in wires if w is not None and w in signals.home}
+    return out
 
 
 # -- the balancer ------------------------------------------------------------------------------
 
 
-def balance(dof: int, model: TimingModel | None = None, topology: str = "chain", control_law: bool = False,
+def balance(arm: int | Workload, model: TimingModel | None = None, topology: str = "chain", control_law: bool = False,
             objective: str = "period", exact: bool | None = None, time_limit: float = 60.0) -> Balance:
     """The best schedule found for `objective` under `model`.
 
     Parameters
     ----------
-    dof : int
+    arm : int or Workload
+        The planar arm's N, or a `Workload` (a chain's: `opcount.distributed.workload.chain_workload`).
     model : TimingModel
     topology : {"chain", "bus"}
     control_law : bool
+        For an int `arm` (a workload fixes its own).
     objective : {"period", "latency"}
     exact : bool or None
         Run the MILP bound (period objective only); default: for N <= `MILP_MAX_DOF`.
@@ -643,7 +664,8 @@ def balance(dof: int, model: TimingModel | None = None, topology: str = "chain",
     (``cse``), ``recursive`` and ``central``, so the result is never worse than any
     of them under `model`.
     """
-    dof = check_dof(dof)
+    work = workload(arm, control_law)
+    dof, control_law = work.dof, work.control_law
     model = model or TimingModel()
     check_topology(topology)
     if objective not in OBJECTIVES:
@@ -651,37 +673,37 @@ def balance(dof: int, model: TimingModel | None = None, topology: str = "chain",
     label = f"balanced-{objective}"
     priced: list[tuple[str, TimingResult, tuple | None]] = []
     for form in ("cse", "recursive", "central"):
-        r = time_form(dof, form, model, topology, control_law)
+        r = time_form(work, form, model, topology)
         assignment = None
         if form != "cse":  # single-copy schemes: record who computes what
-            assignment = tuple((t_q, t.node) for t in communication_plan(dof, form, topology, control_law).computes
-                               for t_q in _names_of(t.name, dof, form, control_law))
+            assignment = tuple((t_q, t.node) for t in communication_plan(work, form, topology).computes
+                               for t_q in _names_of(t.name, work, form))
         priced.append((form, r, assignment))
-    order = recursive_scheme(dof, control_law).sweep_order
-    program = derive_program(dof, "correct", control_law)
+    order = work.scheme.sweep_order
+    program = work.program
     proposals: list[tuple[str, list[SegmentSpec], tuple]] = []
     if objective == "period":
-        for name, nodes in sweep_candidates(dof, model, topology, control_law):
+        for name, nodes in sweep_candidates(work, model, topology):
             proposals.append((name, segments_from_nodes(order, nodes), tuple(zip((q.name for q in order), nodes))))
     else:
-        for name, specs in list_candidates(dof, model, topology, control_law):
+        for name, specs in list_candidates(work, model, topology):
             proposals.append((name, specs, tuple((q.name, s.node) for s in specs for q in s.quantities)))
     for name, specs, assignment in proposals:
-        priced.append((name, _price(dof, specs, model, topology, control_law, label), assignment))
+        priced.append((name, _price(work, specs, model, topology, label), assignment))
     bound, status = None, "not computed"
     if objective == "period" and (exact if exact is not None else dof <= MILP_MAX_DOF):
         best_so_far = min(r.period for _, r, _ in priced)
-        bound, status, nodes = period_bound(dof, model, topology, control_law, time_limit)
+        bound, status, nodes = period_bound(work, model, topology, time_limit=time_limit)
         if status != "optimal" and bound is not None and bound >= best_so_far:
             status = "bound meets the best schedule (solver stopped early)"
         if nodes is not None:
             by_name = dict(zip((q.name for q in program.quantities), nodes))
             sweep_nodes = [by_name[q.name] for q in order]
             specs = segments_from_nodes(order, sweep_nodes)
-            priced.append(("milp", _price(dof, specs, model, topology, control_law, label),
+            priced.append(("milp", _price(work, specs, model, topology, label),
                            tuple(zip((q.name for q in order), sweep_nodes))))
     if objective == "period":
-        simple = simple_period_bound(dof, model, topology, control_law)
+        simple = simple_period_bound(work, model, topology)
         if bound is None or simple > bound:
             status = "simple bound" + ("" if bound is None else f" (above the MILP's {bound}: {status})")
             bound = simple
@@ -703,9 +725,8 @@ def balance(dof: int, model: TimingModel | None = None, topology: str = "chain",
                    heuristic)
 
 
-def _names_of(task_name: str, dof: int, form: str, control_law: bool) -> list[str]:
+def _names_of(task_name: str, work: Workload, form: str) -> list[str]:
     """Quantity names a compute task of a single-copy form computes."""
     if form == "central":
-        return [q.name for q in derive_program(dof, "correct", control_law).quantities]
-    scheme = recursive_scheme(dof, control_law)
-    return [q.name for s in scheme.steps if s.name == task_name for q in s.quantities]
+        return [q.name for q in work.program.quantities]
+    return [q.name for s in work.scheme.steps if s.name == task_name for q in s.quantities]

@@ -9,18 +9,24 @@ from numbers import Real
 
 import pandas as pd
 
-from ..dynamics.programs import FORMS, PAPER_FORMS
+from ..analysis.analyze import ModelInfo
+from ..dynamics.programs import PAPER_FORMS
 from ..errors import InvalidInputError
+from ..model.chain import Chain
 from .communication import check_topology
 from .loadbalance import balance as run_balance
 from .timing import TimingModel, TimingResult, time_form
+from .workload import Workload, workload
 
 __all__ = ["TimingComparison", "compare_timing", "timing_sweep"]
 
 
 @dataclass(frozen=True)
 class TimingComparison:
-    """Latency and period of every scheme for one arm, topology and timing model."""
+    """Latency and period of every scheme for one arm, topology and timing model.
+
+    `arm` is the chain analyzed (its `ModelInfo`), None for the planar arm.
+    """
 
     dof: int
     topology: str
@@ -29,6 +35,7 @@ class TimingComparison:
     results: tuple[TimingResult, ...]
     notes: tuple[str, ...] = ()
     extra: dict = field(default_factory=dict)  # JSON-ready details (load balancing)
+    arm: ModelInfo | None = None
 
     def is_correct(self, form: str) -> bool:
         """Whether `form` computes the right torques (the paper's balance is exact up to N = 2)."""
@@ -64,6 +71,7 @@ class TimingComparison:
         m = self.model
         return {
             "dof": self.dof,
+            **({"model": self.arm.to_dict()} if self.arm is not None else {}),
             "topology": self.topology,
             "control_law": self.control_law,
             "time_per_unit": m.time_per_unit,
@@ -78,52 +86,60 @@ class TimingComparison:
         }
 
 
-def compare_timing(dof: int, model: TimingModel | None = None, topology: str = "chain",
-                   forms: Sequence[str] = FORMS, control_law: bool = False, balance: bool = True,
-                   exact: bool | None = None, time_limit: float = 60.0, progress=None) -> TimingComparison:
+def compare_timing(arm: int | Workload | Chain, model: TimingModel | None = None, topology: str = "chain",
+                   forms: Sequence[str] | None = None, control_law: bool = False, balance: bool = True,
+                   exact: bool | None = None, time_limit: float = 60.0, progress=None,
+                   **chain_options) -> TimingComparison:
     """Time every form in `forms`, plus (if `balance`) the load-balanced schedules for
     period and for latency (`opcount.loadbalance`).
 
-    `exact` runs the MILP bound of the load balancer (default: for N <= 4), allowed
-    `time_limit` seconds; a bound stopped early is still a valid bound. `progress`, if given,
-    wraps the list of schemes to time (a progress bar).
+    `arm` is the planar arm's N, a `Chain` (derived with `chain_options`, those of
+    `opcount.dynamics.spatial.derive_chain`) or a `Workload`. `forms` defaults to every form
+    that applies (the chain forms for a chain). `exact` runs the MILP bound of the load balancer
+    (default: for N <= 4), allowed `time_limit` seconds; a bound stopped early is still a valid
+    bound. `progress`, if given, wraps the list of schemes to time (a progress bar).
     """
+    work = workload(arm, control_law, **chain_options)
     model = model or TimingModel()
     check_topology(topology)
+    forms = work.forms if forms is None else tuple(forms)
     if not forms:
         raise InvalidInputError("no forms to compare")
+    for f in forms:
+        work.check_form(f)
     steps = [("form", f) for f in forms] + ([("balance", o) for o in ("period", "latency")] if balance else [])
     results, extra = [], {}
     for kind, name in (progress(steps) if progress else steps):
         if kind == "form":
-            results.append(time_form(dof, name, model, topology, control_law))
+            results.append(time_form(work, name, model, topology))
             continue
-        b = run_balance(dof, model, topology, control_law, name, exact=exact, time_limit=time_limit)
+        b = run_balance(work, model, topology, objective=name, exact=exact, time_limit=time_limit)
         results.append(b.timing)
         extra[f"balanced_{name}"] = b.to_dict(include_timing=False)
-    notes = []
-    if dof >= 3 and any(f in PAPER_FORMS for f in forms):
+    notes = list(work.notes)
+    if work.dof >= 3 and any(f in PAPER_FORMS for f in forms):
         notes.append("forms 'paper' and 'paper-terms' compute wrong torques for N >= 3; they are timed "
                      "but never named best")
     if "paper-terms" in forms:
         notes.append("'paper-terms' is not charged for its precomputed terms, so its compute times are too low")
-    return TimingComparison(dof, topology, control_law, model, tuple(results), tuple(notes), extra)
+    return TimingComparison(work.dof, topology, work.control_law, model, tuple(results), tuple(notes), extra,
+                            work.model)
 
 
-
-def timing_sweep(dof: int, hop_latencies: Sequence[Real], model: TimingModel | None = None,
-                 topology: str = "chain", forms: Sequence[str] = FORMS, control_law: bool = False,
-                 balance: bool = True, progress=None) -> pd.DataFrame:
+def timing_sweep(arm: int | Workload | Chain, hop_latencies: Sequence[Real], model: TimingModel | None = None,
+                 topology: str = "chain", forms: Sequence[str] | None = None, control_law: bool = False,
+                 balance: bool = True, progress=None, **chain_options) -> pd.DataFrame:
     """Latency and period of every scheme at each hop latency (long format).
 
-    Columns: hop_latency, form, latency, period. `progress`, if given, wraps the
-    iterable of hop latencies (a progress bar).
+    `arm` as for `compare_timing`. Columns: hop_latency, form, latency, period. `progress`, if
+    given, wraps the iterable of hop latencies (a progress bar).
     """
+    work = workload(arm, control_law, **chain_options)
     model = model or TimingModel()
     rows = []
     values = list(hop_latencies)
     for h in (progress(values) if progress else values):
-        c = compare_timing(dof, model.replace(hop_latency=h), topology, forms, control_law, balance, exact=False)
+        c = compare_timing(work, model.replace(hop_latency=h), topology, forms, balance=balance, exact=False)
         rows += [{"hop_latency": c.model.hop_latency, "form": r.form, "latency": r.latency, "period": r.period}
                  for r in c.results]
     return pd.DataFrame(rows, columns=["hop_latency", "form", "latency", "period"])

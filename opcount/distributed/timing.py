@@ -26,8 +26,9 @@ from numbers import Real
 import pandas as pd
 
 from ..analysis.analyze import check_cost_weight, check_cost_weights
-from ..counting.forms import FORMS, PAPER_FORMS, controller_counts
+from ..counting.forms import FORMS, PAPER_FORMS
 from .communication import Plan, Task, communication_plan
+from .workload import Workload, workload
 
 __all__ = [
     "TimingModel",
@@ -301,9 +302,10 @@ def time_plan(plan: Plan, model: TimingModel, label: str = "",
                         tuple(busy.items()), label, tuple(controller_costs))
 
 
-def time_form(dof: int, form: str, model: TimingModel | None = None, topology: str = "chain",
+def time_form(arm: int | Workload, form: str, model: TimingModel | None = None, topology: str = "chain",
               control_law: bool = False) -> TimingResult:
-    """Latency and period of `form` on `topology` under `model`.
+    """Latency and period of `form` on `topology` under `model`, for the planar arm's N or a
+    `Workload` (`opcount.distributed.workload`).
 
     Examples
     --------
@@ -312,8 +314,9 @@ def time_form(dof: int, form: str, model: TimingModel | None = None, topology: s
     (203, 72, 4)
     """
     model = model or TimingModel()
-    plan = communication_plan(dof, form, topology, control_law)
-    costs = [c.ops.cost(model.add_cost, model.mul_cost) for c in controller_counts(dof, form, control_law)]
+    work = workload(arm, control_law)
+    plan = communication_plan(work, form, topology)
+    costs = [c.ops.cost(model.add_cost, model.mul_cost) for c in work.controller_counts(form)]
     if form == "central":  # one controller at node 1, the others only relay
-        costs = costs + [0] * (dof - 1)
+        costs = costs + [0] * (work.dof - 1)
     return time_plan(plan, model, form, costs)
