@@ -117,7 +117,8 @@ def _timing(arm, forms, add_cost, mul_cost, time_per_unit, hop_latency, per_scal
             summary[f"balanced_{objective}_bound_from"] = info["bound_status"]
             summary[f"balanced_{objective}_gap"] = info["gap"]
             summary[f"balanced_{objective}_heuristic_gap"] = info["heuristic_gap"]
-    title = (f"opcount compare: {arm.label} on a {topology}; {_time(model.time_per_unit)} per cost unit, "
+    where = f"{arm.label} on a {topology}" if arm.is_planar else f"{arm.label}; controllers on a {topology}"
+    title = (f"opcount compare: {where}; {_time(model.time_per_unit)} per cost unit, "
              f"hop {_time(model.hop_latency)} + {_time(model.per_scalar)} per scalar; "
              f"cost = {add_cost}*adds + {mul_cost}*mults")
     if plot is not None:
@@ -128,7 +129,7 @@ def _timing(arm, forms, add_cost, mul_cost, time_per_unit, hop_latency, per_scal
                              progress=lambda xs: track(xs, len(xs), "hop latencies"))
         from ..plots.timing import save_timing_figure, timing_figure
 
-        save_timing_figure(timing_figure(sweep, f"{arm.label}, {topology}, {_time(model.time_per_unit)} per cost unit"),
+        save_timing_figure(timing_figure(sweep, f"{arm.name}, {topology}, {_time(model.time_per_unit)} per cost unit"),
                            plot)
         note(f"wrote {plot}")
     emit(comparison.to_pandas(), comparison.to_dict(), fmt, output, summary, comparison.notes, title,

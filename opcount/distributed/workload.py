@@ -78,6 +78,11 @@ class Workload:
         """The arm in a title: "3R arm", or the chain's header."""
         return f"{self.dof}R arm" if self.is_planar else self.model.header
 
+    @property
+    def name(self) -> str:
+        """The arm in a few words (a figure's title): "3R arm", "ur5 (6 joints)"."""
+        return f"{self.dof}R arm" if self.is_planar else f"{self.model.name} ({self.dof} joints)"
+
     @cached_property
     def scheme(self) -> RecursiveScheme:
         """The recursive split of `program` (the planar arm's forward steps end at its tip accelerations)."""
