@@ -187,8 +187,7 @@ def test_compare_and_derive_on_a_chain(tmp_path):
     assert res.exit_code == 0, res.output
     doc = json.loads(res.stdout)
     assert set(doc["forms"]) == {"tree", "cse", "central", "recursive"}
-    res = run("compare", "--urdf", UR5, "--tip", "tool0", "--hop-latency", "1e-6")
-    assert res.exit_code == 2 and "planar-arm only" in res.stderr and res.stdout == ""
+    # the timing table for a chain: tests/test_chain_timing.py
     pend = ROBOTS / "double_pendulum_description" / "urdf" / "double_pendulum_simple.urdf"
     res = run("derive", "--urdf", pend)
     assert res.exit_code == 0 and "tau_1 = " in res.stdout and "qdd1" in res.stdout

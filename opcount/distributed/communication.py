@@ -17,7 +17,10 @@ The schemes:
   state, computes everything once and scatters the torques back.
 * ``recursive``: a forward sweep (K_i sends K_{i+1} what link i+1's quantities
   read from link i) and a backward sweep (K_{i+1} sends K_i f_{i+1}, n_{i+1} and
-  the angle q_{i+1}); see `opcount.recursive`.
+  the angle q_{i+1}); see `opcount.recursive`. Each step pulls the scalars its
+  `Step.receives` names, so a chain's split (where a backward step may read a
+  state of the previous joint, or a node relays what a farther one needs) still
+  sends one message per link direction and sweep.
 
 Message rules (the same for every form, including load-balanced assignments):
 a value a compute task needs and its node does not hold is routed from the
@@ -56,6 +59,7 @@ __all__ = [
     "build_plan",
     "communication_plan",
     "run_plan",
+    "execute_plan",
 ]
 
 TOPOLOGIES = ("chain", "bus")
@@ -101,12 +105,18 @@ class Task:
 
 @dataclass(frozen=True)
 class SegmentSpec:
-    """A compute task to place: `quantities` evaluated on `node`, priced as `ops`."""
+    """A compute task to place: `quantities` evaluated on `node`, priced as `ops`.
+
+    `receives` names wire scalars to bring to `node` with the task's own inputs even if it does
+    not read them (the recursive split's messages, which carry what later steps and farther
+    nodes need along with them).
+    """
 
     name: str
     node: int
     quantities: tuple[Quantity, ...]
     ops: OpCount
+    receives: tuple[sp.Symbol, ...] = ()
 
 
 def check_topology(topology: str) -> str:
@@ -281,7 +291,7 @@ class _Builder:
         if not 1 <= spec.node <= self.dof:
             raise OpcountError(f"task {spec.name!r} placed on K{spec.node}, outside 1..{self.dof}")
         computed = {q.symbol for q in spec.quantities}
-        needed = set()
+        needed = set(spec.receives)
         for qty in spec.quantities:
             needed |= _wires(self.signals, qty)
         needed -= computed
@@ -370,7 +380,7 @@ def form_segments(arm: int | Workload, form: str, control_law: bool = False) -> 
     work = workload(arm, control_law)
     work.check_form(form)
     if form == "recursive":
-        return [SegmentSpec(s.name, s.controller, s.quantities, s.ops) for s in work.scheme.steps]
+        return [SegmentSpec(s.name, s.controller, s.quantities, s.ops, s.receives) for s in work.scheme.steps]
     program = work.form_program(form)
     counts = work.controller_counts(form)
     if form == "central":
@@ -406,13 +416,27 @@ def _plan(work: Workload, form: str, topology: str) -> Plan:
 
 
 def run_plan(plan: Plan, arm, q, qd, qdd):
+    """Execute an inverse-dynamics `plan` of the planar arm `arm` numerically (`execute_plan`)
+    at the state q, qd, qdd; returns the torques."""
+    if plan.control_law:
+        raise InvalidInputError("run_plan evaluates inverse-dynamics plans (control_law=False)")
+    n = plan.dof
+    values = {"g": float(arm.gravity)}
+    for j in range(1, n + 1):
+        values.update({f"m{j}": float(arm.masses[j - 1]), f"l{j}": float(arm.lengths[j - 1]),
+                       f"q{j}": float(q[j - 1]), f"qd{j}": float(qd[j - 1]), f"qdd{j}": float(qdd[j - 1])})
+    return execute_plan(plan, workload(n), values)
+
+
+def execute_plan(plan: Plan, arm: int | Workload, values):
     """Execute `plan` numerically with one private memory per node.
 
-    Each node starts with the arm's constants and its own joint's sample; a compute
-    task reads only its node's memory, a message copies its scalars from the
-    sender's memory to the receiver's (every node's, on a bus). tau_j is read from
-    node j's memory. A plan that forgets to send something fails with a KeyError
-    naming it. For plans without the control law.
+    `values` maps every input of `arm`'s program that is not a sin/cos (a Symbol or its name)
+    to a number. Each node starts with the constants and its own joint's states; a compute
+    task reads only its node's memory, a message copies its scalars from the sender's memory
+    to the receiver's (every node's, on a bus), and a node that receives or samples an angle
+    evaluates its sin and cos itself. tau_j is read from node j's memory. A plan that forgets
+    to send something fails with a KeyError naming it.
     """
     import math
 
@@ -420,31 +444,35 @@ def run_plan(plan: Plan, arm, q, qd, qdd):
 
     from ..counting.recursive import compile_block
 
-    if plan.control_law:
-        raise InvalidInputError("run_plan evaluates inverse-dynamics plans (control_law=False)")
-    n = plan.dof
-    samples = {"q": np.asarray(q, float), "qd": np.asarray(qd, float), "qdd": np.asarray(qdd, float)}
-    mem: dict[int, dict[str, float]] = {}
+    work = workload(arm, plan.control_law)
+    program, signals = work.program, work.signals
+    by_name = {(k.name if hasattr(k, "name") else str(k)): float(v) for k, v in values.items()}
+    trig: dict[str, list[str]] = {}  # angle -> the sin/cos inputs it gives
+    for t in program.trig_inputs:
+        trig.setdefault(signals.wire(t).name, []).append(t.name)
+    constants = [s.name for s in program.inputs if s not in signals.home and s not in program.trig_inputs]
+    mem: dict[int, dict[str, float]] = {k: {} for k in range(1, plan.dof + 1)}
 
     def store(node: int, name: str, value: float) -> None:
         mem[node][name] = value
-        if name.startswith("q") and name[1:].isdigit():  # an angle: the node evaluates sin and cos itself
-            mem[node][f"s{name[1:]}"] = math.sin(value)
-            mem[node][f"c{name[1:]}"] = math.cos(value)
+        for t in trig.get(name, ()):
+            mem[node][t] = math.sin(value) if t.startswith("s") else math.cos(value)
 
-    for k in range(1, n + 1):
-        mem[k] = {"g": float(arm.gravity)}
-        for j in range(1, n + 1):
-            mem[k][f"m{j}"] = float(arm.masses[j - 1])
-            mem[k][f"l{j}"] = float(arm.lengths[j - 1])
-        for stem, vec in samples.items():
-            store(k, f"{stem}{k}", float(vec[k - 1]))
+    try:
+        for k in mem:
+            for name in constants:
+                store(k, name, by_name[name])
+        for sym, k in signals.home.items():
+            if sym in program.inputs:
+                store(k, sym.name, by_name[sym.name])
+    except KeyError as exc:
+        raise InvalidInputError(f"no value for input {exc.args[0]}") from None
     for task in plan.tasks:
         if task.kind == "compute":
             compile_block(task.quantities, task.name)(mem[task.node])
             continue
-        values = {s.name: mem[task.node][s.name] for s in task.scalars}
-        for dest in ([task.dest] if task.dest is not None else range(1, n + 1)):
-            for name, value in values.items():
+        sent = {s.name: mem[task.node][s.name] for s in task.scalars}
+        for dest in ([task.dest] if task.dest is not None else mem):
+            for name, value in sent.items():
                 store(dest, name, value)
-    return np.array([mem[j][f"n_{j}"] for j in range(1, n + 1)])
+    return np.array([mem[j][tau.name] for j, tau in enumerate(program.outputs, start=1)])
