@@ -52,29 +52,23 @@ def command(dof, forms, add_cost, mul_cost, control_law, time_per_unit, hop_late
     check_distinct_outputs(plot=plot, output=output)
     timing = any(v is not None for v in (time_per_unit, hop_latency, per_scalar, topology, plot))
     choice = chain_from_options(urdf, dh_file, base, tip, snap, numeric_inertia, symbolic_geometry)
-    if choice is not None:
-        if dof is not None:
-            raise click.UsageError("--dof does not apply with --urdf/--dh (the file fixes N)")
-        if timing:
-            from ..distributed.workload import chain_workload
+    if choice is not None and dof is not None:
+        raise click.UsageError("--dof does not apply with --urdf/--dh (the file fixes N)")
+    if timing:
+        from ..distributed.workload import workload
 
-            arm = chain_workload(choice.chain, control_law, **choice.analysis_options)
-            _timing(arm, forms or arm.forms, add_cost, mul_cost, time_per_unit, hop_latency, per_scalar,
-                    topology or "chain", plot, fmt, output)
-            return
+        arm = workload(DEFAULT_DOF if dof is None else dof, control_law) if choice is None else \
+            workload(choice.chain, control_law, **choice.analysis_options)
+        _timing(arm, forms or arm.forms, add_cost, mul_cost, time_per_unit, hop_latency, per_scalar,
+                topology or "chain", plot, fmt, output)
+        return
+    if choice is not None:
         comparison = compare_forms(choice.chain, forms or None, add_cost, mul_cost, control_law,
                                    **choice.analysis_options)
         title = f"opcount compare: {comparison.header}; cost = {add_cost}*adds + {mul_cost}*mults"
         emit(comparison.to_pandas(), comparison.to_dict(), fmt, output, None, comparison.notes, title)
         return
     dof = DEFAULT_DOF if dof is None else dof
-    if timing:
-        from ..distributed.workload import planar_workload
-
-        arm = planar_workload(dof, control_law)
-        _timing(arm, forms or FORMS, add_cost, mul_cost, time_per_unit, hop_latency, per_scalar,
-                topology or "chain", plot, fmt, output)
-        return
     comparison = compare_forms(dof, forms or FORMS, add_cost, mul_cost, control_law)
     title = f"opcount compare: {dof}R planar arm, cost = {add_cost}*adds + {mul_cost}*mults"
     emit(comparison.to_pandas(), comparison.to_dict(), fmt, output, None, comparison.notes, title)

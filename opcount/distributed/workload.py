@@ -17,7 +17,7 @@ only the chain forms (tree, cse, central, recursive) apply to it.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from functools import cached_property, lru_cache
+from functools import lru_cache
 
 from ..analysis.analyze import ModelInfo, model_info
 from ..counting.forms import CHAIN_FORMS, FORMS, ControllerCount, controller_counts, form_program, program_counts
@@ -44,8 +44,6 @@ class Workload:
         Joints, one controller K_i each.
     control_law : bool
         Whether the program is the control law of Eq. 4 or the inverse dynamics alone.
-    program : Program
-        The correct program: all N torques, every quantity once.
     signals : Signals
         Which node samples each input, which scalar carries each value, what is constant.
     model : ModelInfo or None
@@ -54,15 +52,25 @@ class Workload:
         The chain's model line and its own notes (empty for the planar arm).
     sign_inputs : frozenset
         The chain's sgn_i inputs (Coulomb friction), counted apart from the cost.
+    chain_program : Program or None
+        A chain's program; None for the planar arm, whose program (`program`) comes from the
+        bounded cache of `derive_program`, so a workload never keeps an earlier N's alive.
     """
 
     dof: int
     control_law: bool
-    program: Program
     signals: Signals
     model: ModelInfo | None = None
     notes: tuple[str, ...] = ()
     sign_inputs: frozenset = field(default=frozenset())
+    chain_program: Program | None = None
+
+    @property
+    def program(self) -> Program:
+        """The correct program: all N torques, every quantity once."""
+        if self.chain_program is not None:
+            return self.chain_program
+        return derive_program(self.dof, "correct", self.control_law)
 
     @property
     def is_planar(self) -> bool:
@@ -83,12 +91,15 @@ class Workload:
         """The arm in a few words (a figure's title): "3R arm", "ur5 (6 joints)"."""
         return f"{self.dof}R arm" if self.is_planar else f"{self.model.name} ({self.dof} joints)"
 
-    @cached_property
+    @property
     def scheme(self) -> RecursiveScheme:
         """The recursive split of `program` (the planar arm's forward steps end at its tip accelerations)."""
         if self.is_planar:
             return recursive_scheme(self.dof, self.control_law)
-        return recursive_scheme_of(self.program, self.control_law)
+        cached = self.__dict__.get("_scheme")
+        if cached is None:
+            cached = self.__dict__["_scheme"] = recursive_scheme_of(self.program, self.control_law)
+        return cached
 
     def check_form(self, form: str) -> str:
         check_form(form)
@@ -116,7 +127,7 @@ class Workload:
 def planar_workload(dof: int, control_law: bool = False) -> Workload:
     """The planar `dof`-R arm's workload (its correct Newton-Euler program)."""
     dof = check_dof(dof)
-    return Workload(dof, bool(control_law), derive_program(dof, "correct", control_law), Signals(dof))
+    return Workload(dof, bool(control_law), Signals(dof))
 
 
 @lru_cache(maxsize=16)
@@ -127,8 +138,8 @@ def chain_workload(chain: Chain, control_law: bool = False, *, numeric_inertia: 
     d = derive_chain(chain, control_law=control_law, numeric_inertia=numeric_inertia,
                      symbolic_geometry=symbolic_geometry, snap=snap)
     info = model_info(chain, numeric_inertia, symbolic_geometry, snap, d.max_snap)
-    return Workload(chain.dof, bool(control_law), d.program, signals_of(d.program), info,
-                    (f"model: {info.header}", *chain.notes), d.sign_inputs)
+    return Workload(chain.dof, bool(control_law), signals_of(d.program), info,
+                    (f"model: {info.header}", *chain.notes), d.sign_inputs, d.program)
 
 
 def workload(arm, control_law: bool = False, **chain_options) -> Workload:
