@@ -277,3 +277,21 @@ def test_chain_library_is_kept_in_the_cache(ur5, tmp_path, monkeypatch):
         assert str(tmp_path) in str(chain_library(chain, "central")[0].path)
     finally:
         chain_library.cache_clear()
+
+
+def test_prismatic_joints_are_named_with_their_units():
+    from opcount.model.dh import chain_from_dh
+
+    rows = [dict(type="R", alpha=0.0, a=0.5, d=0.0, theta=0.0, mass=2.0),
+            dict(type="P", alpha=math.pi / 2, a=0.0, d=0.2, theta=0.0, mass=1.0)]
+    chain = chain_from_dh(rows)
+    result = simulate(default_scenario(chain, duration=0.02), ["central"])
+    assert any("joint 2 prismatic" in n and "in m (not rad)" in n for n in result.notes), result.notes
+    assert not any("prismatic" in n for n in simulate(default_scenario(family_chain_rr(), duration=0.02),
+                                                      ["central"]).notes)
+
+
+def family_chain_rr():
+    from opcount.model.families import family_chain
+
+    return family_chain("spatial", 2)

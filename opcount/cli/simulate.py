@@ -90,19 +90,19 @@ def _vec(name, help_text):
 @cost_options
 @_vec("--kp", "Position gain(s) of the model-based law, 1/s^2 (default 100).")
 @_vec("--kv", "Velocity gain(s), 1/s (default 2*sqrt(kp): critically damped).")
-@_vec("--amplitude", "Desired sinusoid amplitude(s) in rad (default 0.5).")
+@_vec("--amplitude", "Desired sinusoid amplitude(s) in rad, m for a prismatic joint (default 0.5).")
 @_vec("--frequency", "Desired sinusoid frequency(ies) in Hz (default 0.2).")
 @_vec("--phase", "Desired sinusoid phase(s) in rad (default 0).")
-@_vec("--offset", "Desired sinusoid offset(s) in rad (default 0).")
-@_vec("--initial-error", "E(0) = q_des(0) - q(0) in rad (default 0).")
-@_vec("--initial-rate-error", "dE/dt(0) in rad/s (default 0).")
-@_vec("--pid-kp", "PID proportional gain(s), N m/rad (default 3 J w^2, J = M_ii at q_des(0), w = sqrt(kp)).")
-@_vec("--pid-kv", "PID derivative gain(s), N m s/rad (default 3 J w).")
-@_vec("--pid-ki", "PID integral gain(s), N m/(rad s) (default J w^3).")
+@_vec("--offset", "Desired sinusoid offset(s) in rad or m (default 0).")
+@_vec("--initial-error", "E(0) = q_des(0) - q(0) in rad or m (default 0).")
+@_vec("--initial-rate-error", "dE/dt(0) in rad/s or m/s (default 0).")
+@_vec("--pid-kp", "PID proportional gain(s), N m/rad or N/m (default 3 J w^2, J = M_ii at q_des(0), w = sqrt(kp)).")
+@_vec("--pid-kv", "PID derivative gain(s), N m s/rad or N s/m (default 3 J w).")
+@_vec("--pid-ki", "PID integral gain(s), N m/(rad s) or N/(m s) (default J w^3).")
 @_num("--plant-step", "1e-4", "Longest RK4 step of the plant in s.")
 @click.option("--backend", type=click.Choice(["auto", "c", "python"]), default="auto", show_default=True,
               help="Generated C through cffi (auto: if a compiler works) or the same programs in Python.")
-@_num("--divergence-limit", "10", "Error (rad) beyond which a run counts as diverged.")
+@_num("--divergence-limit", "10", "Error (rad, or m at a prismatic joint) beyond which a run counts as diverged.")
 @click.option("--csv", "csv_path", type=str, callback=_writable, default=None,
               help="Write the time series (per controller: t, q_des, q, error, tau per joint) to FILE.")
 @_num("--csv-step", "1e-3", "Time between rows of --csv in s (0: every plant step; --plot draws at most "

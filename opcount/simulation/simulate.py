@@ -645,7 +645,7 @@ def simulate(scenario: Scenario, controllers: Sequence[str] = CONTROLLERS, timin
         plant = make_chain_plant(arm, backend)
     else:
         plant = make_plant(arm, backend)
-    notes = []
+    notes = list(_unit_notes(scenario.arm))
     if plant.backend != "c" and backend == "auto":
         notes.append(f"the plant's C could not be used ({plant.fallback or 'no working C compiler'}); "
                      f"it is integrated in Python (slower)")
@@ -802,6 +802,17 @@ def _divergence_hint(result: SimulationResult, run: ControllerRun) -> str:
     tries.append("a lower --kp (a slower loop tolerates more delay)")
     return (f" (T_d = {run.td * 1e3:.4g} ms is {run.td / tau:.2g} x the closed-loop time constant "
             f"1/sqrt(kp) = {tau * 1e3:.3g} ms: the torque acts on a state too old; try " + ", ".join(tries) + ")")
+
+
+def _unit_notes(arm) -> tuple[str, ...]:
+    """Angles, errors and gains are stated in rad and N m; a prismatic joint's read in m and N."""
+    if not isinstance(arm, Chain):
+        return ()
+    sliding = [str(k) for k, j in enumerate(arm.joints, start=1) if j.kind == "P"]
+    if not sliding:
+        return ()
+    return (f"joint{'s' if len(sliding) > 1 else ''} {', '.join(sliding)} prismatic: positions and errors "
+            "there are in m (not rad), rates in m/s, forces in N, PID gains in N/m, N s/m, N/(m s)",)
 
 
 def _comparison_notes(result: SimulationResult) -> tuple[str, ...]:
