@@ -130,19 +130,20 @@ def test_planar_only_controllers_are_refused(ur5):
         simulate(default_scenario(chain, duration=0.01), ["paper"])
 
 
-def test_a_chain_too_long_to_compile_is_refused_before_any_work():
-    import time
-
+def test_a_chain_too_long_to_compile_is_refused_before_any_work(monkeypatch):
+    import opcount.simulation.chain as chain_module
     from opcount.model.families import family_chain
     from opcount.simulation.simulate import MAX_COMPILED_CHAIN_DOF
 
+    def no_generation(*args, **kwargs):
+        raise AssertionError("generated C for a chain that is refused")
+
+    monkeypatch.setattr(chain_module, "generate_chain", no_generation)
     chain = family_chain("spatial", MAX_COMPILED_CHAIN_DOF + 1)
-    start = time.perf_counter()
     for controllers in (["pid"], ["central"]):  # the plant alone is generated C
         with pytest.raises(InvalidInputError) as exc:
             simulate(default_scenario(chain, duration=0.01), controllers)
         assert f"above {MAX_COMPILED_CHAIN_DOF}" in str(exc.value) and "\n" not in str(exc.value)
-    assert time.perf_counter() - start < 5  # refused up front: generating it would take a minute
 
 
 @pytest.mark.parametrize("robot", ["ur5", "pendulum"])

@@ -7,7 +7,6 @@ so what is checked is exactly what is counted.
 import dataclasses
 import math
 import sysconfig
-import time
 from pathlib import Path
 
 import numpy as np
@@ -135,14 +134,6 @@ def test_urdf_damping_is_viscous_friction():
     q, qd, qdd = rng.normal(size=(3, chain.dof))
     close(chain_inverse_dynamics(chain, q, qd, qdd), pin_torques(model, chain, q, qd, qdd))
 
-
-def test_seven_dof_urdf_derives_fast():
-    path, base, tip = URDFS["panda"]
-    chain = chain_from_urdf(path, base, tip)
-    derive_chain_program(with_random_inertia(chain, np.random.default_rng(0)))  # warm sympy up
-    start = time.perf_counter()
-    derive_chain_program(chain, symbolic_geometry=True)
-    assert time.perf_counter() - start < 2.0
 
 
 # --- random chains ----------------------------------------------------------------------------
@@ -345,11 +336,8 @@ def test_snapping_reports_the_largest_deviation():
     assert dag_count(unsnapped.program.quantities).mults > dag_count(d.program.quantities).mults
 
 
-def test_fifty_dof_spatial_family_derives_in_seconds():
-    start = time.perf_counter()
-    program = derive_chain_program(spatial_family(50))
-    assert time.perf_counter() - start < 10.0
-    assert program.dof == 50
+# Speed (a 7-DOF URDF analysed in under 2 s, a 50-DOF family member in seconds) is measured by
+# benchmarks/bench_chain_analyze.py, not asserted here: the machine running the tests may be loaded.
 
 
 # --- operation counts against SymPyBotics' published figures ----------------------------------
