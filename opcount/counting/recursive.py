@@ -35,10 +35,10 @@ import numpy as np
 import sympy as sp
 from sympy.printing.pycode import pycode
 
-from ..dynamics.newton_euler import ArmSymbols, derive_program
+from ..dynamics.newton_euler import derive_program
 from ..dynamics.program import Program, Quantity
 from ..dynamics.signals import signals_of
-from ..errors import OpcountError
+from ..errors import InvalidInputError, OpcountError
 from .ops import ControllerCount, OpCount, dag_count
 
 __all__ = [
@@ -52,6 +52,7 @@ __all__ = [
     "run_recursive",
     "run_recursive_control",
     "compile_block",
+    "node_memories",
     "run_scheme",
 ]
 
@@ -119,6 +120,11 @@ class RecursiveScheme:
     def sweep_order(self) -> tuple[Quantity, ...]:
         """Every quantity once, in the order the steps compute them (a topological order)."""
         return tuple(qty for step in self.steps for qty in step.quantities)
+
+    @cached_property
+    def blocks(self) -> dict[str, Callable[[dict], None]]:
+        """Every step compiled (`compile_block`), by step name: compiled once per scheme."""
+        return {step.name: compile_block(step.quantities, step.name) for step in self.steps}
 
 
 def _forward_sets(program: Program, roots=None) -> list[list[Quantity]]:
@@ -298,47 +304,10 @@ def compile_block(quantities: Sequence[Quantity], label: str = "block") -> Calla
     return namespace["_block"]
 
 
-@lru_cache(maxsize=4)
 def _compiled(dof: int, control_law: bool):
+    """The planar scheme and its compiled steps (both cached with `recursive_scheme`)."""
     scheme = recursive_scheme(dof, control_law)
-    return scheme, {step.name: compile_block(step.quantities, step.name) for step in scheme.steps}
-
-
-def _receive(mem: dict, values: dict, S: ArmSymbols) -> None:
-    """Store received wire scalars; an angle arrives as q_j and the node evaluates sin/cos itself."""
-    for name, value in values.items():
-        mem[name] = value
-    for q, s, c in zip(S.q, S.s, S.c):
-        if q.name in values:
-            mem[s.name] = math.sin(values[q.name])
-            mem[c.name] = math.cos(values[q.name])
-
-
-def _execute(dof: int, control_law: bool, samples: dict[str, list[float]], masses, lengths, gravity,
-             constants: dict[str, list[float]]) -> np.ndarray:
-    scheme, funcs = _compiled(dof, control_law)
-    S = ArmSymbols(dof)
-    memories = []
-    for k in range(dof):
-        mem = {"g": float(gravity)}
-        for j in range(dof):  # parameters and gains are configured into every node
-            mem[f"m{j + 1}"] = float(masses[j])
-            mem[f"l{j + 1}"] = float(lengths[j])
-            for stem, vec in constants.items():
-                mem[f"{stem}{j + 1}"] = float(vec[j])
-        _receive(mem, {f"{stem}{k + 1}": float(vec[k]) for stem, vec in samples.items()}, S)
-        memories.append(mem)
-    for step in scheme.steps:
-        k = step.controller - 1
-        if step.receives:
-            src = k - 1 if step.phase == "forward" else k + 1
-            try:
-                message = {s.name: memories[src][s.name] for s in step.receives}
-            except KeyError as exc:  # the sender does not have what it should send
-                raise OpcountError(f"K{src + 1} cannot send {exc.args[0]} to {step.name}") from None
-            _receive(memories[k], message, S)
-        funcs[step.name](memories[k])
-    return np.array([memories[k][f"n_{k + 1}"] for k in range(dof)])
+    return scheme, scheme.blocks
 
 
 def _vec(name: str, x, dof: int) -> list[float]:
@@ -346,6 +315,16 @@ def _vec(name: str, x, dof: int) -> list[float]:
     if arr.shape != (dof,):
         raise ValueError(f"{name} must have {dof} entries, got {arr.size}")
     return arr.tolist()
+
+
+def _planar_values(arm, **vectors) -> dict[str, float]:
+    """The inputs of the planar arm's program by name: g, m_j, l_j and, per joint, every
+    vector in `vectors` (its keyword is the stem: q, qd, kp, ...), each checked to have N entries."""
+    n = arm.dof
+    values = {"g": float(arm.gravity)}
+    for stem, vec in {"m": arm.masses, "l": arm.lengths, **vectors}.items():
+        values.update({f"{stem}{j}": x for j, x in enumerate(_vec(stem, vec, n), start=1)})
+    return values
 
 
 def run_recursive(arm, q, qd, qdd) -> np.ndarray:
@@ -361,57 +340,75 @@ def run_recursive(arm, q, qd, qdd) -> np.ndarray:
     numpy.ndarray
         tau_1..tau_N, each read from its own controller's memory.
     """
-    n = arm.dof
-    samples = {"q": _vec("q", q, n), "qd": _vec("qd", qd, n), "qdd": _vec("qdd", qdd, n)}
-    return _execute(n, False, samples, arm.masses, arm.lengths, arm.gravity, {})
+    scheme, blocks = _compiled(arm.dof, False)
+    return run_scheme(scheme, _planar_values(arm, q=q, qd=qd, qdd=qdd), blocks)
 
 
 def run_recursive_control(arm, q, qd, q_des, qd_des, qdd_des, kp, kv) -> np.ndarray:
     """The control law of Eq. 4 computed by the chain K_1..K_N under the recursive split."""
-    n = arm.dof
-    samples = {
-        "q": _vec("q", q, n), "qd": _vec("qd", qd, n), "q_des": _vec("q_des", q_des, n),
-        "qd_des": _vec("qd_des", qd_des, n), "qdd_des": _vec("qdd_des", qdd_des, n),
-    }
-    gains = {"kp": _vec("kp", kp, n), "kv": _vec("kv", kv, n)}
-    return _execute(n, True, samples, arm.masses, arm.lengths, arm.gravity, gains)
+    scheme, blocks = _compiled(arm.dof, True)
+    values = _planar_values(arm, q=q, qd=qd, q_des=q_des, qd_des=qd_des, qdd_des=qdd_des, kp=kp, kv=kv)
+    return run_scheme(scheme, values, blocks)
 
 
+def node_memories(program: Program, signals, values: dict):
+    """The private memories of nodes 1..N at the start of a cycle, and how a node stores values.
 
-def run_scheme(scheme: RecursiveScheme, values: dict) -> np.ndarray:
+    `values` maps every input of `program` that is not a sin/cos (a Symbol or its name) to a
+    number. Node i starts with the constants (every input that is not a state) and its own
+    joint's states. Returns ``(memories, store)``: ``memories[i - 1]`` is node i's dict, and
+    ``store(mem, items)`` writes the dict `items` into `mem`, evaluating sin/cos of an angle
+    in it (a node that samples or receives an angle evaluates them itself).
+
+    Raises
+    ------
+    InvalidInputError
+        If `values` lacks an input.
+    """
+    by_name = {(k.name if hasattr(k, "name") else str(k)): float(v) for k, v in values.items()}
+    trig: dict[str, list[str]] = {}  # angle -> the sin/cos inputs it gives
+    for t in program.trig_inputs:
+        trig.setdefault(signals.wire(t).name, []).append(t.name)
+    inputs = set(program.inputs)
+    constants = [s.name for s in program.inputs if s not in signals.home and s not in program.trig_inputs]
+
+    def store(mem: dict, items: dict) -> None:
+        mem.update(items)
+        for name, value in items.items():
+            for t in trig.get(name, ()):
+                mem[t] = math.sin(value) if t.startswith("s") else math.cos(value)
+
+    memories: list[dict] = [{} for _ in range(program.dof)]
+    try:
+        for mem in memories:
+            store(mem, {name: by_name[name] for name in constants})
+        for sym, i in signals.home.items():
+            if sym in inputs:
+                store(memories[i - 1], {sym.name: by_name[sym.name]})
+    except KeyError as exc:
+        raise InvalidInputError(f"no value for input {exc.args[0]}") from None
+    return memories, store
+
+
+def run_scheme(scheme: RecursiveScheme, values: dict, blocks=None) -> np.ndarray:
     """Execute any `RecursiveScheme` as isolated controllers, each with only its own memory.
 
     `values` maps every non-trig input symbol (or its name) to a number: node i starts with the
     constants (every input that is not a state) and its own joint's states; sin/cos of an angle
-    are evaluated by the node that holds the angle. Returns tau_i read from node i's memory.
+    are evaluated by the node that holds the angle (`node_memories`). `blocks`, by step name,
+    are the compiled steps (default `RecursiveScheme.blocks`). Returns tau_i read from node i's memory.
     """
     program = scheme.program
-    signals = signals_of(program)
-    by_name = {(k.name if hasattr(k, "name") else str(k)): float(v) for k, v in values.items()}
-    trig = {s.name: signals.wire(s).name for s in program.trig_inputs}
-
-    def store(mem: dict, items: dict) -> None:
-        mem.update(items)
-        for t, angle in trig.items():
-            if angle in items:
-                mem[t] = math.sin(items[angle]) if t.startswith("s") else math.cos(items[angle])
-
-    memories = []
-    for i in range(1, scheme.dof + 1):
-        mem: dict = {}
-        try:
-            store(mem, {s.name: by_name[s.name] for s in signals.constants})
-            store(mem, {s.name: by_name[s.name] for s, j in signals.home.items() if j == i})
-        except KeyError as exc:
-            raise OpcountError(f"no value for input {exc.args[0]}") from None
-        memories.append(mem)
+    blocks = scheme.blocks if blocks is None else blocks
+    memories, store = node_memories(program, signals_of(program), values)
     for step in scheme.steps:
         k = step.controller - 1
         if step.receives:
             src = k - 1 if step.phase == "forward" else k + 1
             try:
-                store(memories[k], {s.name: memories[src][s.name] for s in step.receives})
-            except KeyError as exc:
+                message = {s.name: memories[src][s.name] for s in step.receives}
+            except KeyError as exc:  # the sender does not have what it should send
                 raise OpcountError(f"K{src + 1} cannot send {exc.args[0]} to {step.name}") from None
-        compile_block(step.quantities, step.name)(memories[k])
+            store(memories[k], message)
+        blocks[step.name](memories[k])
     return np.array([memories[i][tau.name] for i, tau in enumerate(program.outputs)])

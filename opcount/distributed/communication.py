@@ -438,41 +438,19 @@ def execute_plan(plan: Plan, arm: int | Workload, values):
     evaluates its sin and cos itself. tau_j is read from node j's memory. A plan that forgets
     to send something fails with a KeyError naming it.
     """
-    import math
-
     import numpy as np
 
-    from ..counting.recursive import compile_block
+    from ..counting.recursive import compile_block, node_memories
 
     work = workload(arm, plan.control_law)
-    program, signals = work.program, work.signals
-    by_name = {(k.name if hasattr(k, "name") else str(k)): float(v) for k, v in values.items()}
-    trig: dict[str, list[str]] = {}  # angle -> the sin/cos inputs it gives
-    for t in program.trig_inputs:
-        trig.setdefault(signals.wire(t).name, []).append(t.name)
-    constants = [s.name for s in program.inputs if s not in signals.home and s not in program.trig_inputs]
-    mem: dict[int, dict[str, float]] = {k: {} for k in range(1, plan.dof + 1)}
-
-    def store(node: int, name: str, value: float) -> None:
-        mem[node][name] = value
-        for t in trig.get(name, ()):
-            mem[node][t] = math.sin(value) if t.startswith("s") else math.cos(value)
-
-    try:
-        for k in mem:
-            for name in constants:
-                store(k, name, by_name[name])
-        for sym, k in signals.home.items():
-            if sym in program.inputs:
-                store(k, sym.name, by_name[sym.name])
-    except KeyError as exc:
-        raise InvalidInputError(f"no value for input {exc.args[0]}") from None
+    program = work.program
+    memories, store = node_memories(program, work.signals, values)
+    mem = dict(enumerate(memories, start=1))
     for task in plan.tasks:
         if task.kind == "compute":
             compile_block(task.quantities, task.name)(mem[task.node])
             continue
         sent = {s.name: mem[task.node][s.name] for s in task.scalars}
         for dest in ([task.dest] if task.dest is not None else mem):
-            for name, value in sent.items():
-                store(dest, name, value)
+            store(mem[dest], sent)
     return np.array([mem[j][tau.name] for j, tau in enumerate(program.outputs, start=1)])
