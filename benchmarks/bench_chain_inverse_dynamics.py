@@ -28,7 +28,6 @@ from __future__ import annotations
 
 import argparse
 import statistics
-import subprocess
 import sys
 import sysconfig
 import tempfile
@@ -43,6 +42,9 @@ from opcount.dynamics.spatial import derive_chain
 from opcount.model.chain import INERTIAL_NAMES
 from opcount.model.urdf import chain_from_urdf
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))  # harness.py, however this script is started
+from harness import cmeel_prefix, compile_pinocchio, run  # noqa: E402
+
 ROBOTS = Path(sysconfig.get_paths()["purelib"]) / "cmeel.prefix" / "share" / "example-robot-data" / "robots"
 TESTS = Path(__file__).resolve().parents[1] / "tests"
 URDFS = {
@@ -53,15 +55,8 @@ URDFS = {
 STATES = 1024
 TAGS = ("opc_O2", "opc_O3native", "pinocchio", "casadi_O2", "trig_sep", "trig_sincos")
 
-PIN_PART = r"""
-#include <pinocchio/multibody.hpp>
-#include <pinocchio/algorithm/rnea.hpp>
-#include <chrono>
-#include <string>
-#include "bench.hpp"
-
-struct PinArm { pinocchio::Model model; pinocchio::Data data; };
-
+# pin_make of the Pinocchio part (harness.PIN_HEAD before it, harness.PIN_EVAL_TIME after).
+PIN_MAKE = r"""
 static bool unit(const double *a, int k)
 {
     for (int d = 0; d < 3; ++d) if (a[d] != (d == k ? 1.0 : 0.0)) return false;
@@ -101,42 +96,11 @@ PinArm *pin_make(int n, const int *kind, const double *axis, const double *rot, 
     return new PinArm{model, Data(model)};
 }
 
-void pin_eval(PinArm *arm, int n, const double *q, const double *qd, const double *qdd, double *tau)
-{
-    Eigen::Map<const Eigen::VectorXd> Q(q, n), V(qd, n), A(qdd, n);
-    pinocchio::rnea(arm->model, arm->data, Q, V, A);
-    for (int k = 0; k < n; ++k) tau[k] = arm->data.tau[k];
-}
-
-double pin_time(PinArm *arm, int n, int states, const double *Q, const double *V, const double *A, long iters,
-                double *sink)
-{
-    std::vector<Eigen::VectorXd> q(states), v(states), a(states);
-    for (int s = 0; s < states; ++s) {
-        q[s] = Eigen::Map<const Eigen::VectorXd>(Q + s * n, n);
-        v[s] = Eigen::Map<const Eigen::VectorXd>(V + s * n, n);
-        a[s] = Eigen::Map<const Eigen::VectorXd>(A + s * n, n);
-    }
-    double acc = 0;
-    auto t0 = std::chrono::steady_clock::now();
-    for (long it = 0; it < iters; ++it) {
-        int s = (int)(it % states);
-        pinocchio::rnea(arm->model, arm->data, q[s], v[s], a[s]);
-        acc += arm->data.tau[0];
-    }
-    auto t1 = std::chrono::steady_clock::now();
-    *sink += acc;
-    return std::chrono::duration<double, std::nano>(t1 - t0).count() / iters;
-}
 """
 
-BENCH_HPP = r"""
-struct PinArm;
+PIN_MAKE_DECL = """
 PinArm *pin_make(int n, const int *kind, const double *axis, const double *rot, const double *trans,
                  const double *mass, const double *com, const double *inertia, const double *g);
-void pin_eval(PinArm *arm, int n, const double *q, const double *qd, const double *qdd, double *tau);
-double pin_time(PinArm *arm, int n, int states, const double *Q, const double *V, const double *A, long iters,
-                double *sink);
 """
 
 # One timing translation unit per (robot, implementation), compiled -O2; CALL is the call per state.
@@ -186,21 +150,6 @@ void {name}(const double *q, double *s, double *c)
 {body}
 }}
 """
-
-
-def run(argv, **kw) -> str:
-    done = subprocess.run(argv, capture_output=True, text=True, **kw)
-    if done.returncode != 0:
-        raise SystemExit(f"{argv[0]} failed:\n{done.stderr[-3000:]}{done.stdout[-2000:]}")
-    return done.stdout
-
-
-def cmeel_prefix() -> Path:
-    prefix = Path(sysconfig.get_paths()["purelib"]) / "cmeel.prefix"
-    if not (prefix / "include" / "pinocchio").is_dir() or not (prefix / "include" / "eigen3").is_dir():
-        raise SystemExit("Pinocchio/Eigen headers not found under site-packages/cmeel.prefix "
-                         "(pip install '.[bench]')")
-    return prefix
 
 
 def param_vector(chain) -> np.ndarray:
@@ -296,16 +245,7 @@ def build(robots, work: Path):
     cc = find_compiler()
     cxx = "g++"
     objs, blocks, info = [], [], {}
-    (work / "bench.hpp").write_text(BENCH_HPP)
-    (work / "pin_part.cpp").write_text(PIN_PART)
-    incs = ["-I", str(prefix / "include"), "-I", str(prefix / "include" / "eigen3"),
-            "-DBOOST_MPL_LIMIT_LIST_SIZE=30", "-DBOOST_MPL_LIMIT_VECTOR_SIZE=30",
-            "-DBOOST_MPL_CFG_NO_PREPROCESSED_HEADERS", "-DBOOST_FUSION_INVOKE_MAX_ARITY=12",
-            "-DPINOCCHIO_ENABLE_TEMPLATE_INSTANTIATION"]
-    print("compiling the Pinocchio part ...", file=sys.stderr)
-    run([cxx, "-std=c++17", "-O2", "-DNDEBUG", *incs, "-I", str(work), "-c", str(work / "pin_part.cpp"),
-         "-o", str(work / "pin_part.o")])
-    objs.append(str(work / "pin_part.o"))
+    objs.append(str(compile_pinocchio(work, PIN_MAKE, PIN_MAKE_DECL, cxx=cxx)))
 
     def compile_c(src: Path, flags, extra=()):
         obj = src.with_suffix(".o")

@@ -26,9 +26,7 @@ measured separately and printed.
 from __future__ import annotations
 
 import argparse
-import subprocess
 import sys
-import sysconfig
 import tempfile
 import time
 from functools import partial
@@ -40,17 +38,13 @@ from opcount import PlanarArm
 from opcount.codegen.build import find_compiler, load_generated
 from opcount.codegen.perjoint import generate, write_generated
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))  # harness.py, however this script is started
+from harness import cmeel_prefix, compile_pinocchio, run  # noqa: E402
+
 DOFS = (3, 6, 12, 24, 48)
 
-PIN_PART = r"""
-#include <pinocchio/multibody.hpp>
-#include <pinocchio/algorithm/rnea.hpp>
-#include <chrono>
-#include <string>
-#include "bench.hpp"
-
-struct PinArm { pinocchio::Model model; pinocchio::Data data; };
-
+# pin_make of the Pinocchio part (harness.PIN_HEAD before it, harness.PIN_EVAL_TIME after).
+PIN_MAKE = r"""
 PinArm *pin_make(int n, const double *m, const double *l, double g)
 {
     pinocchio::Model model;
@@ -69,42 +63,9 @@ PinArm *pin_make(int n, const double *m, const double *l, double g)
     return arm;
 }
 
-void pin_rnea(PinArm *arm, int n, const double *q, const double *qd, const double *qdd, double *tau)
-{
-    Eigen::Map<const Eigen::VectorXd> Q(q, n), V(qd, n), A(qdd, n);
-    pinocchio::rnea(arm->model, arm->data, Q, V, A);
-    for (int k = 0; k < n; ++k) tau[k] = arm->data.tau[k];
-}
-
-double pin_time(PinArm *arm, int n, int states, const double *Q, const double *V, const double *A, long iters,
-                double *sink)
-{
-    std::vector<Eigen::VectorXd> q(states), v(states), a(states);
-    for (int s = 0; s < states; ++s) {
-        q[s] = Eigen::Map<const Eigen::VectorXd>(Q + s * n, n);
-        v[s] = Eigen::Map<const Eigen::VectorXd>(V + s * n, n);
-        a[s] = Eigen::Map<const Eigen::VectorXd>(A + s * n, n);
-    }
-    double acc = 0;
-    auto t0 = std::chrono::steady_clock::now();
-    for (long it = 0; it < iters; ++it) {
-        int s = (int)(it % states);
-        pinocchio::rnea(arm->model, arm->data, q[s], v[s], a[s]);
-        acc += arm->data.tau[0];
-    }
-    auto t1 = std::chrono::steady_clock::now();
-    *sink += acc;
-    return std::chrono::duration<double, std::nano>(t1 - t0).count() / iters;
-}
 """
 
-BENCH_HPP = r"""
-struct PinArm;
-PinArm *pin_make(int n, const double *m, const double *l, double g);
-void pin_rnea(PinArm *arm, int n, const double *q, const double *qd, const double *qdd, double *tau);
-double pin_time(PinArm *arm, int n, int states, const double *Q, const double *V, const double *A, long iters,
-                double *sink);
-"""
+PIN_MAKE_DECL = "PinArm *pin_make(int n, const double *m, const double *l, double g);"
 
 MAIN = r"""
 #include <algorithm>
@@ -207,7 +168,7 @@ int main()
         opc_inverse_dynamics(&p, &Q[s * n], &V[s * n], &A[s * n], a.data());
         opc_id_scalar(&p, &Q[s * n], &V[s * n], &A[s * n], c.data());
         opc_id_pretrig(&p, &Q[s * n], &V[s * n], &A[s * n], d.data());
-        pin_rnea(arm, n, &Q[s * n], &V[s * n], &A[s * n], b.data());
+        pin_eval(arm, n, &Q[s * n], &V[s * n], &A[s * n], b.data());
         double scale = 1;
         for (int k = 0; k < n; ++k) scale = std::fmax(scale, std::fabs(b[k]));
         for (int k = 0; k < n; ++k) {
@@ -248,39 +209,12 @@ RENAME_SCALAR = ["-Dopc_sincos_n=scalar_sincos_n", "-Dopc_sin_n=scalar_sin_n", "
 RENAME_PRE = ["-Dopc_sincos_n=pre_sincos_n", "-Dopc_sin_n=pre_sin_n", "-Dopc_cos_n=pre_cos_n"]
 
 
-def cmeel_prefix() -> Path:
-    prefix = Path(sysconfig.get_paths()["purelib"]) / "cmeel.prefix"
-    if not (prefix / "include" / "pinocchio").is_dir():
-        raise SystemExit("Pinocchio headers not found under site-packages/cmeel.prefix (pip install pin)")
-    if not (prefix / "include" / "eigen3").is_dir():
-        raise SystemExit("Eigen headers not found under site-packages/cmeel.prefix (pip install cmeel-eigen)")
-    return prefix
-
-
-def run(argv: list[str], **kw) -> str:
-    done = subprocess.run(argv, capture_output=True, text=True, **kw)
-    if done.returncode != 0:
-        raise SystemExit(f"{argv[0]} failed:\n{done.stderr[-3000:]}{done.stdout[-2000:]}")
-    return done.stdout
-
-
 def bench_cpp(dofs: list[int], header_only: bool = False, reps: int = 11, target_ms: float = 40.0) -> list[dict]:
     prefix = cmeel_prefix()
     cxx = "g++"
     cc = find_compiler()
     work = Path(tempfile.mkdtemp(prefix="opcount-bench-"))
-    (work / "bench.hpp").write_text(BENCH_HPP)
-    (work / "pin_part.cpp").write_text(PIN_PART)
-    incs = ["-I", str(prefix / "include"), "-I", str(prefix / "include" / "eigen3"),
-            # Pinocchio's exported compile definitions (lib/cmake/pinocchio/pinocchioTargets.cmake).
-            "-DBOOST_MPL_LIMIT_LIST_SIZE=30", "-DBOOST_MPL_LIMIT_VECTOR_SIZE=30",
-            "-DBOOST_MPL_CFG_NO_PREPROCESSED_HEADERS", "-DBOOST_FUSION_INVOKE_MAX_ARITY=12"]
-    if not header_only:
-        # Call the wheel's own compiled rnea (explicit instantiation in libpinocchio_default).
-        incs.append("-DPINOCCHIO_ENABLE_TEMPLATE_INSTANTIATION")
-    print("compiling the Pinocchio part (once) ...", file=sys.stderr)
-    run([cxx, "-std=c++17", "-O2", "-DNDEBUG", *incs, "-I", str(work), "-c", str(work / "pin_part.cpp"),
-         "-o", str(work / "pin_part.o")])
+    compile_pinocchio(work, PIN_MAKE, PIN_MAKE_DECL, header_only, cxx)
     rows = []
     for n in dofs:
         src = write_generated(generate(n), work / f"gen{n}")
