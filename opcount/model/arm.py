@@ -16,7 +16,6 @@ Symbols for counting live in `newton_euler`; this module holds the numbers.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -24,6 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InvalidInputError, shown
+from .numbers import finite_floats
 from .tomlfile import read_toml
 
 __all__ = [
@@ -61,16 +61,12 @@ def _positive_finite(name: str, values: Sequence[float]) -> tuple[float, ...]:
     if isinstance(values, (str, bytes)) or not isinstance(values, Iterable):
         raise InvalidInputError(f"{ {'mass': 'masses'}.get(name, name + 's')} must be a sequence of numbers, "
                                 f"got {shown(values)}")
-    out = []
-    for k, v in enumerate(values, start=1):
-        try:
-            x = float(v)
-        except (TypeError, ValueError, OverflowError):
-            raise InvalidInputError(f"{name} of link {k} is not a number: {shown(v)}") from None
-        if not math.isfinite(x) or x <= 0:
-            raise InvalidInputError(f"{name} of link {k} must be positive and finite, got {v!r}")
-        out.append(x)
-    return tuple(out)
+
+    def bad(k, v, x=None) -> str:
+        return f"{name} of link {k} must be positive and finite, got {v!r}"
+
+    return tuple(finite_floats(values, lambda k, v: f"{name} of link {k} is not a number: {shown(v)}", bad,
+                               (lambda x: x > 0, bad)))
 
 
 @dataclass(frozen=True)
@@ -99,12 +95,8 @@ class PlanarArm:
                 f"need one length per mass: got {len(masses)} masses and {len(lengths)} lengths"
             )
         check_dof(len(masses))
-        try:
-            g = float(self.gravity)
-        except (TypeError, ValueError, OverflowError):
-            raise InvalidInputError(f"gravity is not a number: {shown(self.gravity)}") from None
-        if not math.isfinite(g):
-            raise InvalidInputError(f"gravity must be finite, got {self.gravity!r}")
+        (g,) = finite_floats([self.gravity], lambda k, v: f"gravity is not a number: {shown(v)}",
+                             lambda k, v: f"gravity must be finite, got {v!r}")
         object.__setattr__(self, "masses", masses)
         object.__setattr__(self, "lengths", lengths)
         object.__setattr__(self, "gravity", g)

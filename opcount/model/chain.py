@@ -22,6 +22,7 @@ import numpy as np
 
 from ..errors import InvalidInputError, shown
 from .arm import PlanarArm
+from .numbers import finite_floats
 
 __all__ = [
     "Joint",
@@ -43,16 +44,22 @@ _ROT_TOL = 1e-6
 _INERTIA_TOL = 1e-9
 
 
-def _floats(what: str, value, shape: tuple[int, ...]) -> np.ndarray:
+def _floats(what: str, value, shape: tuple[int, ...], *rules) -> np.ndarray:
+    """`value` as a finite float array of `shape`; `rules` as in `finite_floats`, per entry."""
     try:
         arr = np.asarray(value, dtype=float)
     except (TypeError, ValueError, OverflowError):
         raise InvalidInputError(f"{what} must be numbers of shape {shape}, got {shown(value)}") from None
     if arr.shape != shape:
         raise InvalidInputError(f"{what} must have shape {shape}, got {arr.shape}")
-    if not np.isfinite(arr).all():
-        raise InvalidInputError(f"{what} has a NaN or infinite entry: {shown(arr.tolist())}")
+    finite_floats(arr.ravel().tolist(), lambda k, v: f"{what}: entry {k} is not a number: {shown(v)}",
+                  lambda k, v: f"{what} has a NaN or infinite entry: {shown(arr.tolist())}", *rules)
     return arr
+
+
+def _at_least_zero(what: str):
+    """A `finite_floats` rule: the value is >= 0."""
+    return (lambda x: x >= 0, lambda k, v, x: f"{what} must be >= 0, got {x!r}")
 
 
 def _tup(arr: np.ndarray):
@@ -121,18 +128,14 @@ class Joint:
         if not np.allclose(rot.T @ rot, np.eye(3), rtol=0, atol=_ROT_TOL) or np.linalg.det(rot) < 0:
             raise InvalidInputError(f"joint {name}: rotation is not a proper orthonormal matrix")
         trans = _floats(f"joint {name}: translation", self.translation, (3,))
-        mass = float(_floats(f"joint {name}: mass", self.mass, ()))
-        if mass < 0:
-            raise InvalidInputError(f"joint {name}: mass must be >= 0, got {mass!r}")
+        mass = float(_floats(f"joint {name}: mass", self.mass, (), _at_least_zero(f"joint {name}: mass")))
         com = _floats(f"joint {name}: centre of mass", self.com, (3,))
         inertia = _floats(f"joint {name}: inertia", self.inertia, (3, 3))
         check_inertia(f"joint {name}: inertia", inertia)
         friction = {}
         for key in ("viscous", "coulomb", "armature"):
-            v = float(_floats(f"joint {name}: {key}", getattr(self, key), ()))
-            if v < 0:
-                raise InvalidInputError(f"joint {name}: {key} must be >= 0, got {v!r}")
-            friction[key] = v
+            what = f"joint {name}: {key}"
+            friction[key] = float(_floats(what, getattr(self, key), (), _at_least_zero(what)))
         set_ = object.__setattr__
         set_(self, "name", name)
         set_(self, "axis", _tup(axis / norm))

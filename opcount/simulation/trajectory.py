@@ -20,6 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import InvalidInputError
+from ..model.numbers import finite_floats
 
 __all__ = [
     "DEFAULT_AMPLITUDE",
@@ -58,18 +59,10 @@ def per_joint(name: str, values: float | Sequence[float], dof: int, bound: float
         vals = vals * dof
     if len(vals) != dof:
         raise InvalidInputError(f"{name}: need 1 or {dof} values, got {len(vals)}")
-    out = []
-    for v in vals:
-        try:
-            x = float(v)
-        except (TypeError, ValueError, OverflowError):
-            raise InvalidInputError(f"{name}: {v!r} is not a number") from None
-        if not math.isfinite(x):
-            raise InvalidInputError(f"{name}: {v!r} is not finite")
-        if bound is not None and abs(x) > bound:
-            raise InvalidInputError(f"{name}: {x:g} is out of range (|{name}| <= {bound:g}{unit})")
-        out.append(x)
-    return tuple(out)
+    rules = [] if bound is None else [
+        (lambda x: abs(x) <= bound, lambda k, v, x: f"{name}: {x:g} is out of range (|{name}| <= {bound:g}{unit})")]
+    return tuple(finite_floats(vals, lambda k, v: f"{name}: {v!r} is not a number",
+                               lambda k, v: f"{name}: {v!r} is not finite", *rules))
 
 
 @dataclass(frozen=True)
