@@ -334,18 +334,12 @@ def _compiled(dof: int, form: str, part: str = "all"):
     return compiled
 
 
-def c_law(arm: PlanarArm, form: str, kp: Sequence[float], kv: Sequence[float], part: str = "all") -> ControlLaw:
-    """The generated C of `form` (``opcount generate --form cse|paper``), compiled and loaded.
-
-    ``joint(i, ...)`` calls ``opc_joint_<i>_control`` and ``central(...)`` calls
-    ``opc_central_control``, through cffi, with the structs of ``opcount_arm.h`` allocated once.
-    With ``part="central"`` only central.c is compiled (``joint``/``joints`` then raise), with
-    ``part="joints"`` only the joint files (``central`` raises).
-    Raises `OpcountError` (`cbuild.CompilerNotFound`, `cbuild.BuildError`) if it cannot be built.
-    """
-    compiled = _compiled(arm.dof, form, part)
-    ffi, lib, n = compiled.ffi, compiled.lib, arm.dof
-    params = ffi.new("opc_arm_params *", {"m": list(arm.masses), "l": list(arm.lengths), "g": arm.gravity})
+def _c_calls(compiled, params, kp: Sequence[float], kv: Sequence[float], n: int, part: str):
+    """cffi calls of a loaded controller library (a planar arm's or a chain's) and its parameter
+    struct `params`: ``(joint, joints, central, keep)``; the gains and the input and torque
+    buffers are allocated once (`keep` holds them alive). ``joint``/``joints`` raise with
+    ``part="central"``, ``central`` with ``part="joints"``."""
+    ffi, lib = compiled.ffi, compiled.lib
     gains = ffi.new("opc_gains *", {"kp": [float(v) for v in kp], "kv": [float(v) for v in kv]})
     inputs = ffi.new("opc_inputs *")
     tau = ffi.new("double[]", n)
@@ -378,7 +372,22 @@ def c_law(arm: PlanarArm, form: str, kp: Sequence[float], kv: Sequence[float], p
         central_fn(params, gains, inputs, tau)
         return unpack(tau, n)
 
-    return ControlLaw(form, "c", joint, central, joints, (compiled, params, gains, inputs, tau))
+    return joint, joints, central, (compiled, params, gains, inputs, tau)
+
+
+def c_law(arm: PlanarArm, form: str, kp: Sequence[float], kv: Sequence[float], part: str = "all") -> ControlLaw:
+    """The generated C of `form` (``opcount generate --form cse|paper``), compiled and loaded.
+
+    ``joint(i, ...)`` calls ``opc_joint_<i>_control`` and ``central(...)`` calls
+    ``opc_central_control``, through cffi, with the structs of ``opcount_arm.h`` allocated once.
+    With ``part="central"`` only central.c is compiled (``joint``/``joints`` then raise), with
+    ``part="joints"`` only the joint files (``central`` raises).
+    Raises `OpcountError` (`cbuild.CompilerNotFound`, `cbuild.BuildError`) if it cannot be built.
+    """
+    compiled = _compiled(arm.dof, form, part)
+    params = compiled.ffi.new("opc_arm_params *", {"m": list(arm.masses), "l": list(arm.lengths), "g": arm.gravity})
+    joint, joints, central, keep = _c_calls(compiled, params, kp, kv, arm.dof, part)
+    return ControlLaw(form, "c", joint, central, joints, keep)
 
 
 def make_law(arm: PlanarArm, form: str, kp, kv, backend: str = "auto", part: str = "all"
@@ -577,41 +586,11 @@ def _chain_controller(name: str, chain: Chain, kp, kv, pid_gains, backend: str):
 
         law = ControlLaw("recursive", "c", lambda i, *x: sweeps(*x)[i - 1], sweeps, sweeps, (lib, p, k))
         return ModelBasedController(name, law, True, chain.dof), None
-    compiled, params = chain_library(chain, "central" if name == "central" else "joints")
-    ffi, n = compiled.ffi, chain.dof
-    gains = ffi.new("opc_gains *", {"kp": [float(v) for v in kp], "kv": [float(v) for v in kv]})
-    inputs = ffi.new("opc_inputs *")
-    tau = ffi.new("double[]", n)
-
-    def fill(q, qd, q_des, qd_des, qdd_des):
-        inputs.q[0:n] = q
-        inputs.qd[0:n] = qd
-        inputs.q_des[0:n] = q_des
-        inputs.qd_des[0:n] = qd_des
-        inputs.qdd_des[0:n] = qdd_des
-
+    part = "central" if name == "central" else "joints"
+    compiled, params = chain_library(chain, part)
+    joint, joints, central, keep = _c_calls(compiled, params, kp, kv, chain.dof, part)
     if name == "central":
-        fn = compiled.lib.opc_central_control
-
-        def central(q, qd, q_des, qd_des, qdd_des):
-            fill(q, qd, q_des, qd_des, qdd_des)
-            fn(params, gains, inputs, tau)
-            return ffi.unpack(tau, n)
-
-        def joint(i, *x):
-            return central(*x)[i - 1]
-
-        law = ControlLaw("cse", "c", joint, central, central, (compiled, params, gains, inputs, tau))
+        law = ControlLaw("cse", "c", lambda i, *x: central(*x)[i - 1], central, central, keep)
     else:
-        functions = compiled.joint_functions
-
-        def joints(q, qd, q_des, qd_des, qdd_des):
-            fill(q, qd, q_des, qd_des, qdd_des)
-            return [f(params, gains, inputs) for f in functions]
-
-        def joint(i, *x):
-            fill(*x)
-            return functions[i - 1](params, gains, inputs)
-
-        law = ControlLaw("cse", "c", joint, joints, joints, (compiled, params, gains, inputs, tau))
-    return ModelBasedController(name, law, name != "central", n), None
+        law = ControlLaw("cse", "c", joint, joints, joints, keep)
+    return ModelBasedController(name, law, name != "central", chain.dof), None
