@@ -14,6 +14,8 @@ One native process times, for each robot and interleaved round by round:
                  with the same run-time parameters as an input (m, m c, inertia about the joint origin)
   trig sin+cos   the floor: the sin and cos calls of opc_inverse_dynamics alone (-fno-builtin: no fusing)
   trig sincos    the same angles with one glibc sincos each
+  trig batch     the same angles through the shipped opcount_trig.c batch (opc_sincos_n: libmvec
+                 where GCC and glibc allow), what opc_inverse_dynamics itself calls
 
 Each is a call into its own translation unit, walking the same 1024 random states; a loop
 lasts about --seconds; --reps rounds. Printed: median [min, max] ns per call, and the ratios
@@ -53,7 +55,7 @@ URDFS = {
     "iiwa": (TESTS / "data" / "iiwa14.urdf", None, None),
 }
 STATES = 1024
-TAGS = ("opc_O2", "opc_O3native", "pinocchio", "casadi_O2", "trig_sep", "trig_sincos")
+TAGS = ("opc_O2", "opc_O3native", "pinocchio", "casadi_O2", "trig_sep", "trig_sincos", "trig_batch")
 
 # pin_make of the Pinocchio part (harness.PIN_HEAD before it, harness.PIN_EVAL_TIME after).
 PIN_MAKE = r"""
@@ -325,6 +327,17 @@ def build(robots, work: Path):
                 call=f"    double c[{n}] = {{0}};\n    (void)params; (void)qd; (void)qdd;\n"
                      f"    tau[0] = 0.0;\n    {name}_fn(q, tau, c);\n    tau[0] += c[0];"))
             compile_c(loop, ["-std=c99", "-O2"])
+        # The floor as shipped: the same angles through opcount_trig.c's batch (vectorised where it can be).
+        angles = [k for k in range(n) if {f"s{k + 1}", f"c{k + 1}"} & used]
+        name = f"{robot}_trig_batch"
+        loop = work / f"{name}_loop.c"
+        loop.write_text(LOOP_C.format(
+            includes='#include "opcount_trig.h"', name=name, n=n, setup="", prelude="",
+            call=f"    double x[{len(angles)}], s[{len(angles)}], c[{len(angles)}];\n"
+                 "    (void)params; (void)qd; (void)qdd;\n"
+                 + "".join(f"    x[{j}] = q[{k}];\n" for j, k in enumerate(angles))
+                 + f"    opc_sincos_n({len(angles)}, x, s, c);\n    tau[0] = s[0] + c[0];"))
+        compile_c(loop, ["-std=c99", "-O2", "-I", str(src)])
         for tag in TAGS:
             if tag != "pinocchio":
                 decls.append(f'extern "C" void {robot}_{tag}_eval(const double *, const double *, const double *, '
@@ -478,8 +491,9 @@ def main(argv) -> None:
             cas_r = [c / o for c, o in zip(t["casadi_O2"], t[base])]
             share = [s / o for s, o in zip(t["trig_sep"], t[base])]
             share2 = [s / o for s, o in zip(t["trig_sincos"], t[base])]
+            share3 = [s / o for s, o in zip(t["trig_batch"], t[base])]
             print(f"  {base:14} pinocchio/opc {ratio(pin_r)}  casadi/opc {ratio(cas_r)}  "
-                  f"trig share sin+cos {ratio(share)}  sincos {ratio(share2)}")
+                  f"trig share sin+cos {ratio(share)}  sincos {ratio(share2)}  batch {ratio(share3)}")
         o, c = info[robot]["opc"], info[robot]["casadi"]
         print(f"  operations: opcount adds {o.ops.adds} mults {o.ops.mults} sin/cos {o.trig}; "
               f"casadi adds {c['adds']} mults {c['mults']} negs {c['negs']} divs {c['divs']} "

@@ -191,7 +191,7 @@ def test_panda_defaults_track_without_tuning():
         assert run.diverged is None
     assert result.rms("central") < 1e-3 and result.rms("distributed") < 1e-3
     assert result.rms("pid") < 0.05
-    # the plant is the chain's: Pinocchio's aba on the same chain (fingers locked and carried by link 7, as opcount does)
+    # the plant is the chain's: Pinocchio's aba on the same chain (fingers locked, carried by link 7)
     model = pin_from_chain(chain)
     q = np.full(7, 0.3)
     qd = np.linspace(-1, 1, 7)

@@ -20,8 +20,8 @@ PACKAGE = ROOT / "opcount"
 #: The stages in pipeline order; a module may import its own stage and those before it.
 STAGES = ("base", "model", "dynamics", "counting", "analysis", "distributed", "codegen", "simulation",
           "plots", "report", "cli", "api")
-BASE_MODULES = {"opcount.errors", "opcount.export", "opcount.table", "opcount.version", "opcount.columns", "opcount.quiet",
-                "opcount.atomic", "opcount.interrupts", "opcount.paths"}
+BASE_MODULES = {"opcount.errors", "opcount.export", "opcount.table", "opcount.version", "opcount.columns",
+                "opcount.quiet", "opcount.atomic", "opcount.interrupts", "opcount.paths"}
 
 
 def module_name(path: Path) -> str:

@@ -32,7 +32,8 @@ class _FormChoice(click.Choice):
               help="What each controller evaluates (see README, Generated C).")
 @arm_options
 @click.option("--bake-params", is_flag=True,
-              help="Fold the numeric masses, lengths and g into the code as constants.")
+              help="Fold the numbers into the code as constants: the planar arm's masses, lengths and g; "
+                   "with --urdf/--dh the file's inertial, friction and armature values (zeros exploited).")
 @click.option("--force", is_flag=True,
               help="Fill an existing, non-empty folder: overwrite only files opcount wrote, refuse any other.")
 @cost_options

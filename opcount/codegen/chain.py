@@ -33,6 +33,7 @@ from ..dynamics.spatial import derive_chain
 from ..errors import InvalidInputError
 from ..model.chain import Chain
 from ..version import __version__
+from .modelnotes import chain_header_lines
 from .perjoint import (
     MARKER,
     FunctionCount,
@@ -156,7 +157,7 @@ def generate_chain(
     counts += [c_count, i_count, m_count, b_count]
     kinds = "".join(j.kind for j in chain.joints)
     title = f"the {n}-joint chain {chain.name} ({kinds})"
-    notes = []
+    notes = [f"model: {note}" for note in chain.notes]
     if numeric_inertia:
         notes.append("inertial parameters are baked in (numeric_inertia): opc_arm_params holds only what is left")
     source = source or f"<chain {chain.name}>"
@@ -179,6 +180,7 @@ def generate_chain(
         "title": title,
         "analyze_args": source,
         "param_fields": parameter_fields(symbols),
+        "model_lines": chain_header_lines(chain, parameter_fields(symbols)),
         "frame_note": "q_i about (along) joint i's axis in its joint frame, as in the model file; "
                       "gravity as the file's base frame",
     }

@@ -48,6 +48,7 @@ from ..model.arm import check_dof
 from ..model.chain import Chain
 from ..version import __version__
 from .build import RecursiveLibrary
+from .modelnotes import chain_header_lines
 from .perjoint import (
     CMAKE_FILE,
     MARKER,
@@ -158,6 +159,7 @@ _PLANAR_WORDS = {
     "param_doc": "Tip mass m[i] (kg) and length l[i] (m) of link i+1; gravitational acceleration g (m/s^2).",
     "param_fields": tuple((decl, None) for decl, _ in PLANAR_PARAM_FIELDS),
     "frame_note": "angles of joint i relative to link i-1, gravity along -y of the base",
+    "model_lines": (),
     "baked": False,
 }
 _CHAIN_WORDS = {
@@ -189,6 +191,7 @@ def _chain_model(chain: Chain, numeric_inertia: bool, symbolic_geometry: bool, s
     return _Model(recursive_scheme_of(d.program, control_law=True), chain_parameter_names(symbols), {
         **_CHAIN_WORDS, "title": f"{chain.dof}-joint chain {chain.name} ({kinds})",
         "analyze_args": source + flags, "param_fields": parameter_fields(symbols), "baked": numeric_inertia,
+        "model_lines": chain_header_lines(chain, parameter_fields(symbols)),
         "command": command or f"generate_chain({chain.name!r}, 'recursive', numeric_inertia={numeric_inertia})"})
 
 
@@ -216,6 +219,7 @@ def generate_recursive(dof: int | Chain, add_cost: float | int = 1, mul_cost: fl
     source : str, optional
         A chain only: how `opcount analyze` names the model (``--urdf ur5.urdf --tip tool0``).
     """
+    model_notes = tuple(f"model: {note}" for note in dof.notes) if isinstance(dof, Chain) else ()
     if isinstance(dof, Chain):
         add_cost, mul_cost = check_cost_weights(add_cost, mul_cost)
         spec = _chain_model(dof, numeric_inertia, symbolic_geometry, snap, command, source)
@@ -283,6 +287,7 @@ def generate_recursive(dof: int | Chain, add_cost: float | int = 1, mul_cost: fl
              "(opc_recursive_control in chain.c does it in one process)"]
     if spec.context["baked"]:
         notes.append("inertial parameters are baked in (numeric_inertia): opc_arm_params holds only what is left")
+    notes += model_notes
     return GeneratedCode(dof, "recursive", None, add_cost, mul_cost, MappingProxyType(files), tuple(counts),
                          tuple(notes), baked=spec.context["baked"] if spec.parameters is not None else None)
 
