@@ -301,3 +301,10 @@ def test_urdf_loading_leaves_trimesh_importable_for_real():
             "assert not any(m.split('.')[0] == 'trimesh' for m in sys.modules)\n"
             "import trimesh\nassert hasattr(trimesh, 'Trimesh') and hasattr(trimesh.Trimesh, 'vertices')\n")
     subprocess.run([sys.executable, "-c", code], check=True)
+
+
+def test_dh_row_without_mass_is_massless_with_a_note():
+    chain = chain_from_dh([dict(type="R", alpha=0.0, a=1.0, d=0.0, theta=0.0, mass=2.0),
+                           dict(type="R", alpha=0.0, a=1.0, d=0.0, theta=0.0, name="elbow")])
+    assert chain.joints[1].mass == 0.0
+    assert chain.notes == ("DH row 2 (elbow) gives no mass: link 2 is massless",)

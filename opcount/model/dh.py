@@ -91,7 +91,7 @@ def chain_from_dh(
         raise InvalidInputError(f"unknown DH convention {shown(convention)}; choose from {CONVENTIONS}")
     if isinstance(rows, (str, bytes, Mapping)) or not isinstance(rows, Sequence) or not rows:
         raise InvalidInputError("DH table must be a non-empty list of rows")
-    parsed = []
+    parsed, notes = [], []
     for k, row in enumerate(rows, start=1):
         where = f"DH row {k}"
         if not isinstance(row, Mapping):
@@ -108,6 +108,8 @@ def chain_from_dh(
         p["type"] = row["type"]
         p["name"] = str(row.get("name", f"joint{k}"))
         p["mass"] = _number(where, "mass", row.get("mass", 0.0))
+        if "mass" not in row:
+            notes.append(f"DH row {k} ({p['name']}) gives no mass: link {k} is massless")
         com = row.get("com", (0.0, 0.0, 0.0))
         if isinstance(com, (str, bytes)) or not isinstance(com, Sequence) or len(com) != 3:
             raise InvalidInputError(f"{where}: 'com' must be 3 numbers")
@@ -140,7 +142,7 @@ def chain_from_dh(
                 viscous=p["viscous"], coulomb=p["coulomb"], armature=p["armature"],
             )
         )
-    return Chain(tuple(joints), gravity=tuple(gravity), name=name)
+    return Chain(tuple(joints), gravity=tuple(gravity), name=name, notes=tuple(notes))
 
 
 def load_dh_toml(path: str | os.PathLike) -> Chain:
