@@ -224,7 +224,9 @@ def _build(folder: Path, form: str, source_args) -> Built:
         cmd += ["--numeric-inertia"]  # the file's inertial parameters (and friction) baked in
     elif form != "cse":
         cmd += ["--form", form]
-    run = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    # PYTHONSAFEPATH: run the installed opcount, not the source tree in the working directory.
+    run = subprocess.run(cmd, capture_output=True, text=True, timeout=300,
+                         env={**os.environ, "PYTHONSAFEPATH": "1"})
     assert run.returncode == 0, f"{' '.join(cmd)}\n{run.stdout}\n{run.stderr}"
     sources = sorted(str(p) for p in folder.glob("*.c"))
     lib_path = folder / "libopc_test.so"
