@@ -365,3 +365,15 @@ def test_planar_counts_beat_sympybotics(n):
     assert {f"px_{i}" for i in range(2, n + 1)} <= {s.name for s in program.inputs}  # lengths symbolic
     ops = dag_count(program.quantities)
     assert ops.mults < 40 * n - 30 and ops.adds < 31 * n - 28  # SymPyBotics' planar n-R figures
+
+
+@pytest.mark.parametrize("robot, tip", [("ur5", "forearm_link"), ("panda", "panda_link4")])
+def test_a_tip_inside_the_arm_locks_the_rest_as_pinocchio_does(robot, tip):
+    path = URDFS[robot][0]
+    chain = chain_from_urdf(path, None, tip, friction=False)
+    model = pin_from_urdf(path, chain)  # every joint past the tip locked at 0 by buildReducedModel
+    rng = np.random.default_rng(11)
+    q, qd, qdd = rng.normal(size=(3, chain.dof))
+    close(chain_inverse_dynamics(chain, q, qd, qdd), pin_torques(model, chain, q, qd, qdd))
+    locked = [n for n in chain.notes if "locked at 0" in n]
+    assert locked and all(n.endswith(f"carried by link {tip}") for n in locked[:1])

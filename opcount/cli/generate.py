@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import shlex
+
 import click
 
 from ..codegen.perjoint import GENERATED_FORMS, NOT_GENERATED, check_output_folder, generate, write_generated
@@ -55,7 +57,8 @@ def command(dof, out, form, masses, lengths, gravity, params, bake_params, force
         if dof is not None or masses or lengths or params or gravity is not None:
             raise click.UsageError("--dof, --masses, --lengths, --gravity and --params describe the planar arm; "
                                    "drop them with --urdf/--dh")
-        _chain(choice, out, form, bake_params, force, add_cost, mul_cost, urdf or dh_file, base, tip)
+        _chain(choice, out, form, bake_params, force, add_cost, mul_cost, urdf or dh_file, base, tip,
+               "urdf" if urdf else "dh")
         return
     dof = resolve_dof(dof, masses, lengths, params)
     if form == "recursive" and bake_params:
@@ -90,7 +93,7 @@ def _recursive(arm, out, force, add_cost, mul_cost):
     emit(frame, code.to_dict(), "table", None, notes=code.notes, title=title)
 
 
-def _chain(choice, out, form, bake_params, force, add_cost, mul_cost, source, base, tip):
+def _chain(choice, out, form, bake_params, force, add_cost, mul_cost, source, base, tip, kind):
     """--urdf / --dh: `opcount.codegen.chain.generate_chain`."""
     from ..codegen.chain import CHAIN_FORMS, generate_chain
 
@@ -98,8 +101,12 @@ def _chain(choice, out, form, bake_params, force, add_cost, mul_cost, source, ba
         raise click.BadParameter(f"form {form!r} is not generated for chains; use {' or '.join(CHAIN_FORMS)}",
                                  param_hint="'--form'")
     check_output_folder(out, force)
-    model = f"--{'urdf' if source.endswith('.urdf') else 'dh'} {source}"
-    model += "".join(f" --{k} {v}" for k, v in (("base", base), ("tip", tip)) if v)
+    model = f"--{kind} {shlex.quote(str(source))}"
+    model += "".join(f" --{k} {shlex.quote(v)}" for k, v in (("base", base), ("tip", tip)) if v)
+    if choice.snap != 1e-9:
+        model += f" --snap {choice.snap:g}"
+    if choice.symbolic_geometry:
+        model += " --symbolic-geometry"
     baked = bake_params or choice.numeric_inertia
     command = f"opcount generate {model} --form {form}" + (" --bake-params" if baked else "")
     code = generate_chain(choice.chain, form, numeric_inertia=baked, symbolic_geometry=choice.symbolic_geometry,

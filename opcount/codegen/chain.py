@@ -181,6 +181,7 @@ def generate_chain(
         "analyze_args": source,
         "param_fields": parameter_fields(symbols),
         "model_lines": chain_header_lines(chain, parameter_fields(symbols)),
+        "friction_terms": any(j.viscous or j.coulomb for j in chain.joints),
         "frame_note": "q_i about (along) joint i's axis in its joint frame, as in the model file; "
                       "gravity as the file's base frame",
     }

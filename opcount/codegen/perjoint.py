@@ -565,6 +565,7 @@ def generate(
         "analyze_args": f"--dof {dof}",
         "frame_note": "angles of joint i relative to link i-1, gravity along -y of the base",
         "model_lines": (),
+        "friction_terms": False,
         "param_fields": PLANAR_PARAM_FIELDS,
     }
     return GeneratedCode(dof, form, baked, add_cost, mul_cost, render_files(context, joints), tuple(counts),

@@ -187,7 +187,8 @@ def _chain_model(chain: Chain, numeric_inertia: bool, symbolic_geometry: bool, s
     kinds = "".join(j.kind for j in chain.joints)
     source = source or f"<chain {chain.name}>"
     flags = "".join(f" {flag}" for flag, on in (("--numeric-inertia", numeric_inertia),
-                                                ("--symbolic-geometry", symbolic_geometry)) if on)
+                                                ("--symbolic-geometry", symbolic_geometry))
+                    if on and flag not in source)
     return _Model(recursive_scheme_of(d.program, control_law=True), chain_parameter_names(symbols), {
         **_CHAIN_WORDS, "title": f"{chain.dof}-joint chain {chain.name} ({kinds})",
         "analyze_args": source + flags, "param_fields": parameter_fields(symbols), "baked": numeric_inertia,

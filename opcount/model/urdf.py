@@ -229,19 +229,21 @@ def chain_from_urdf(
     on_chain = {base} | {j.child for j in path_joints}
     notes: list[str] = []
 
-    def rigid_body(name: str) -> np.ndarray:
-        """Link `name` plus everything fixed to it off the chain, in its frame."""
+    def rigid_body(name: str, carrier: str | None = None) -> np.ndarray:
+        """Link `name` plus everything fixed or locked to it off the chain, in its frame;
+        `carrier`: the chain link all of it rides on (`name` itself when on the chain)."""
+        carrier = carrier or name
         body = _body(links[name], notes) if name != base else np.zeros(13)
         for j in children[name]:
             if j.child in on_chain:
                 continue
             if j.type == "fixed" or off_chain == "lock":
+                if j.type != "fixed":  # noted before what it carries: base to tip
+                    notes.append(f"joint {j.name} ({j.type}) is off the chain: locked at 0, link {j.child} "
+                                 f"and beyond carried by link {carrier}")
                 # A locked joint at q = 0 is its <origin> alone, as a fixed joint is.
                 r, p = _origin(j.origin)
-                body = body + _moved(rigid_body(j.child), r, p)
-                if j.type != "fixed":
-                    notes.append(f"joint {j.name} ({j.type}) is off the chain: locked at 0, link {j.child} "
-                                 f"and beyond carried by link {name}")
+                body = body + _moved(rigid_body(j.child, carrier), r, p)
             else:
                 notes.append(f"joint {j.name} ({j.type}) is off the chain: link {j.child} and beyond dropped")
         return body

@@ -820,10 +820,13 @@ def _comparison_notes(result: SimulationResult) -> tuple[str, ...]:
     names = [r.controller for r in result.runs]
     out = []
 
+    arm = result.scenario.arm
+    unit = "rad or m" if isinstance(arm, Chain) and any(j.kind == "P" for j in arm.joints) else "rad"
+
     def fig(name):
         r = result.run(name)
         rms = result.rms(name)
-        return f"{name} T_d = {r.td * 1e3:.4g} ms, RMS error {'diverged' if rms is None else f'{rms:.4g} rad'}"
+        return f"{name} T_d = {r.td * 1e3:.4g} ms, RMS error {'diverged' if rms is None else f'{rms:.4g} {unit}'}"
 
     dof = result.scenario.arm.dof
     model = _model(result.scenario)
