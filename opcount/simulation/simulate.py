@@ -274,12 +274,7 @@ class Timing:
         """(T_s, T_d, cost, basis of the cost) for `controller` on the `dof`-R arm or a `Chain`."""
         c = controller_cost(controller, dof, self.accounting, self.add_cost, self.mul_cost)
         td = c.cost * self.time_per_unit if self.td is None else self.td
-        if controller == "recursive" and self.td is None and isinstance(dof, Chain):
-            # chain.c's schedule: every step after the one before, and a message between neighbours
-            hops = 2 * (dof.dof - 1)
-            td = c.cost * self.time_per_unit + hops * self.hop_latency
-            c = replace(c, basis=f"{c.basis}, {hops} hops of {self.hop_latency:g} s")
-        elif controller == "recursive" and self.td is None:
+        if controller == "recursive" and self.td is None:  # the planar arm's N or a Chain alike
             from ..distributed.timing import TimingModel, time_form
 
             model = TimingModel(self.time_per_unit, self.hop_latency, 0, self.add_cost, self.mul_cost)
