@@ -5,7 +5,14 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from numbers import Real
 
-from ..counting.forms import FORM_NOTES, PAPER_FORMS, ControllerCount, check_form, controller_counts, program_counts
+from ..counting.forms import (
+    FORM_NOTES,
+    ControllerCount,
+    check_chain_form,
+    check_form,
+    controller_counts,
+    program_counts,
+)
 from ..counting.ops import weighted_cost
 from ..dynamics.spatial import derive_chain
 from ..errors import InvalidInputError, shown
@@ -268,10 +275,7 @@ def analyze_chain(chain: Chain, form: str = "central", add_cost: Real = 1, mul_c
                   control_law: bool = False, *, numeric_inertia: bool = False, symbolic_geometry: bool = False,
                   snap: float = 1e-9) -> AnalysisResult:
     """`analyze` for a general serial chain (its customized spatial Newton-Euler program)."""
-    check_form(form)
-    if form in PAPER_FORMS:
-        raise InvalidInputError(f"form {form!r} is the paper's planar arm only; for a chain use tree, cse, "
-                                "central or recursive")
+    check_chain_form(form)
     add_cost, mul_cost = check_cost_weights(add_cost, mul_cost)
     d = derive_chain(chain, control_law=control_law, numeric_inertia=numeric_inertia,
                      symbolic_geometry=symbolic_geometry, snap=snap)

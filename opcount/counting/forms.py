@@ -23,8 +23,8 @@ from ..errors import InvalidInputError
 from .ops import ControllerCount, dag_count, tree_counts
 from .recursive import program_recursive_counts, recursive_counts
 
-__all__ = ["FORMS", "PAPER_FORMS", "FORM_NOTES", "ControllerCount", "check_form", "form_program", "controller_counts",
-           "program_counts", "CHAIN_FORMS"]
+__all__ = ["FORMS", "PAPER_FORMS", "FORM_NOTES", "ControllerCount", "check_form", "check_chain_form", "form_program",
+           "controller_counts", "program_counts", "CHAIN_FORMS"]
 
 
 FORM_NOTES = {
@@ -61,16 +61,22 @@ def controller_counts(dof: int, form: str, control_law: bool = False) -> list[Co
     ]
 
 
+def check_chain_form(form: str) -> str:
+    """`form`, if a chain has it (every form but the paper's planar-arm forms); else one line."""
+    check_form(form)
+    if form not in CHAIN_FORMS:
+        raise InvalidInputError(f"form {form!r} is the paper's planar arm only; for a chain use one of "
+                                f"{', '.join(CHAIN_FORMS)}")
+    return form
+
+
 def program_counts(program: Program, form: str, sign_inputs=frozenset()) -> list[ControllerCount]:
     """Counts of every controller of `form` (one of `CHAIN_FORMS`) evaluating `program`.
 
     `sign_inputs` (the sgn_i of Coulomb friction) are counted in their own ``sign`` column,
     like sin/cos in ``trig``: never in the cost.
     """
-    check_form(form)
-    if form not in CHAIN_FORMS:
-        raise InvalidInputError(f"form {form!r} is the paper's planar arm only; for a chain use one of "
-                                f"{', '.join(CHAIN_FORMS)}")
+    check_chain_form(form)
     signs = frozenset(sign_inputs)
     if form == "recursive":
         return program_recursive_counts(program, signs)

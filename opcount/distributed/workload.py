@@ -20,7 +20,15 @@ from dataclasses import dataclass, field
 from functools import lru_cache
 
 from ..analysis.analyze import ModelInfo, model_info
-from ..counting.forms import CHAIN_FORMS, FORMS, ControllerCount, controller_counts, form_program, program_counts
+from ..counting.forms import (
+    CHAIN_FORMS,
+    FORMS,
+    ControllerCount,
+    check_chain_form,
+    controller_counts,
+    form_program,
+    program_counts,
+)
 from ..counting.recursive import RecursiveScheme, recursive_scheme, recursive_scheme_of
 from ..dynamics.newton_euler import derive_program
 from ..dynamics.program import Program
@@ -104,8 +112,7 @@ class Workload:
     def check_form(self, form: str) -> str:
         check_form(form)
         if form not in self.forms:
-            raise InvalidInputError(f"form {form!r} is the paper's planar arm only; for a chain use one of "
-                                    f"{', '.join(CHAIN_FORMS)}")
+            check_chain_form(form)  # the one message for a planar-only form asked of a chain
         return form
 
     def form_program(self, form: str) -> Program:
