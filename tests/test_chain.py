@@ -308,3 +308,10 @@ def test_dh_row_without_mass_is_massless_with_a_note():
                            dict(type="R", alpha=0.0, a=1.0, d=0.0, theta=0.0, name="elbow")])
     assert chain.joints[1].mass == 0.0
     assert chain.notes == ("DH row 2 (elbow) gives no mass: link 2 is massless",)
+
+
+def test_a_one_joint_chain_is_one_joint():
+    chain = chain_from_dh([dict(type="P", alpha=0.0, a=0.0, d=0.0, theta=0.0, mass=1.0)], name="slider")
+    assert chain.label == "slider (1 joint)"
+    assert chain_from_dh([dict(type="R", alpha=0.0, a=1.0, d=0.0, theta=0.0, mass=1.0)] * 2).label.endswith(
+        "(2 joints)")

@@ -17,7 +17,7 @@ from ..counting.ops import weighted_cost
 from ..dynamics.spatial import derive_chain
 from ..errors import InvalidInputError, shown
 from ..model.arm import check_dof
-from ..model.chain import Chain
+from ..model.chain import Chain, chain_label
 from ..table import Table
 
 __all__ = ["AnalysisResult", "ModelInfo", "analyze", "analyze_chain", "check_cost_weight", "model_info"]
@@ -41,7 +41,7 @@ class ModelInfo:
             return f"{self.dof}R planar arm"
         snapped = f", largest snapped deviation {self.max_snap:.3g} (tol {self.snap:g})" if self.geometry == "numeric" \
             else ""
-        return (f"{self.name} ({self.dof} joints): geometry {self.geometry}{snapped}, "
+        return (f"{chain_label(self.name, self.dof)}: geometry {self.geometry}{snapped}, "
                 f"inertia {self.inertia}")
 
     def to_dict(self) -> dict:

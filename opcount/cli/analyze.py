@@ -68,7 +68,7 @@ def _chain(choice, form, add_cost, mul_cost, control_law, terms, latex, fmt, out
         raise click.UsageError("--terms lists the repeated terms of the dynamics; --control-law does not apply")
     if terms:
         report = chain_repeated_terms(choice.chain, form, progress=track, **choice.analysis_options)
-        title = f"opcount analyze --terms: {choice.chain.name} ({choice.chain.dof} joints), repeated terms of " \
+        title = f"opcount analyze --terms: {choice.chain.label}, repeated terms of " \
                 f"form '{report.form}'"
         if latex and fmt == "table":
             fmt = "latex"

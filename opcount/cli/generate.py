@@ -114,6 +114,6 @@ def _chain(choice, out, form, bake_params, force, add_cost, mul_cost, source, ba
                           progress=lambda items, total: track(items, total, "generating joint controllers"))
     path = write_generated(code, out, force=force)
     frame = code.to_pandas()[["function", "adds", "mults", "trig", "cost", "control_adds", "control_mults"]]
-    title = (f"opcount generate: {choice.chain.name} ({code.dof} joints), form '{form}', "
+    title = (f"opcount generate: {choice.chain.label}, form '{form}', "
              f"{len(code.files)} files in {path}")
     emit(frame, code.to_dict(), "table", None, notes=code.notes, title=title)

@@ -154,7 +154,7 @@ def command(dof, masses, lengths, gravity, params, controllers, duration, accoun
     chain = choice is not None
     accounting = accounting or ("honest" if chain else "paper")
     n = arm.dof
-    label = f"{arm.name} ({n} joints)" if chain else f"{n}R arm"
+    label = arm.label if chain else f"{n}R arm"
     if csv_step < 0:
         raise click.BadParameter("must be >= 0", param_hint="--csv-step")
     if sweep is not None and csv_path is not None:

@@ -110,7 +110,7 @@ def chain_repeated_terms(chain: Chain, form: str = "tree", progress=None, *, num
                                 "central or recursive")
     program = derive_chain(chain, numeric_inertia=numeric_inertia, symbolic_geometry=symbolic_geometry,
                            snap=snap).program
-    return _terms_of(program, form, "tree", progress, frozenset(), (), f"{chain.name} ({chain.dof} joints)")
+    return _terms_of(program, form, "tree", progress, frozenset(), (), chain.label)
 
 
 _SHARING_FORMS = ("cse", "central", "recursive")

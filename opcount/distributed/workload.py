@@ -37,7 +37,7 @@ from ..dynamics.signals import Signals, signals_of
 from ..dynamics.spatial import derive_chain
 from ..errors import InvalidInputError
 from ..model.arm import check_dof
-from ..model.chain import Chain
+from ..model.chain import Chain, chain_label
 
 __all__ = ["Workload", "planar_workload", "chain_workload", "workload"]
 
@@ -97,7 +97,7 @@ class Workload:
     @property
     def name(self) -> str:
         """The arm in a few words (a figure's title): "3R arm", "ur5 (6 joints)"."""
-        return f"{self.dof}R arm" if self.is_planar else f"{self.model.name} ({self.dof} joints)"
+        return f"{self.dof}R arm" if self.is_planar else chain_label(self.model.name, self.dof)
 
     @property
     def scheme(self) -> RecursiveScheme:

@@ -33,6 +33,7 @@ __all__ = [
     "rot_z",
     "rpy_matrix",
     "planar_chain",
+    "chain_label",
 ]
 
 #: Order of the 10 inertial parameters of a link (first moments and inertia about the frame origin).
@@ -157,6 +158,11 @@ class Joint:
         return (m, *h.tolist(), i_o[0, 0], i_o[0, 1], i_o[0, 2], i_o[1, 1], i_o[1, 2], i_o[2, 2])
 
 
+def chain_label(name: str, dof: int) -> str:
+    """How reports name a chain: ``ur5 (6 joints)``, ``one (1 joint)``."""
+    return f"{name} ({dof} joint{'' if dof == 1 else 's'})"
+
+
 @dataclass(frozen=True)
 class Chain:
     """N joints in series from a fixed base.
@@ -193,6 +199,10 @@ class Chain:
     @property
     def dof(self) -> int:
         return len(self.joints)
+
+    @property
+    def label(self) -> str:
+        return chain_label(self.name, self.dof)
 
     def inertial_parameters(self) -> tuple[tuple[float, ...], ...]:
         """Per link, the 10 parameters of `Joint.inertial_parameters`."""
