@@ -81,7 +81,11 @@ def _angles() -> np.ndarray:
     ])
 
 
-@pytest.fixture(scope="module", params=["default", "scalar"])
+# "sse2" forces the 2-wide path that a processor without AVX2 takes.
+BUILD_FLAGS = {"default": [], "sse2": ["-DOPC_TRIG_NO_AVX2"], "scalar": ["-DOPC_TRIG_SCALAR"]}
+
+
+@pytest.fixture(scope="module", params=list(BUILD_FLAGS))
 def trig_unit(request, tmp_path_factory):
     import cffi
 
@@ -92,7 +96,7 @@ def trig_unit(request, tmp_path_factory):
     for name in ("opcount_trig.c", "opcount_trig.h"):
         (work / name).write_text(files[name])
     lib = work / "libtrig.so"
-    flags = ["-DOPC_TRIG_SCALAR"] if request.param == "scalar" else []
+    flags = BUILD_FLAGS[request.param]
     subprocess.run([CC, "-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-pedantic", "-fPIC", "-shared", *flags,
                     str(work / "opcount_trig.c"), "-o", str(lib), "-lm"], check=True)
     ffi = cffi.FFI()
@@ -119,14 +123,23 @@ def test_batches_equal_libm_to_1e_15_relative(trig_unit):
     ref_s, ref_c = np.array([math.sin(v) for v in x]), np.array([math.cos(v) for v in x])
     _agree(s, ref_s)
     _agree(c, ref_c)
-    # every length from 0 to 20 (vector bodies and their scalar remainders), and the single batches
+    # every length from 0 to 20 (whole vectors, the overlapping last one, a padded one), from
+    # every offset into the angles (unaligned loads), for each of the three batches
     for m in range(21):
-        s1, c1 = np.full(m + 1, 7.0), np.full(m + 1, 7.0)
-        lib.opc_sin_n(m, xs, ffi.from_buffer("double[]", s1))
-        lib.opc_cos_n(m, xs, ffi.from_buffer("double[]", c1))
-        _agree(s1[:m], ref_s[:m])
-        _agree(c1[:m], ref_c[:m])
-        assert s1[m] == 7.0 and c1[m] == 7.0  # nothing written past n
+        for start in (0, 1, 3):
+            xm = ffi.from_buffer("double[]", x[start:start + m + 1])
+            want_s, want_c = ref_s[start:start + m], ref_c[start:start + m]
+            s1, c1 = np.full(m + 1, 7.0), np.full(m + 1, 7.0)
+            lib.opc_sin_n(m, xm, ffi.from_buffer("double[]", s1))
+            lib.opc_cos_n(m, xm, ffi.from_buffer("double[]", c1))
+            _agree(s1[:m], want_s)
+            _agree(c1[:m], want_c)
+            assert s1[m] == 7.0 and c1[m] == 7.0  # nothing written past n
+            s2, c2 = np.full(m + 1, 7.0), np.full(m + 1, 7.0)
+            lib.opc_sincos_n(m, xm, ffi.from_buffer("double[]", s2), ffi.from_buffer("double[]", c2))
+            _agree(s2[:m], want_s)
+            _agree(c2[:m], want_c)
+            assert s2[m] == 7.0 and c2[m] == 7.0
     if build == "scalar":
         assert np.array_equal(s, ref_s) and np.array_equal(c, ref_c)  # it is libm
 
@@ -140,8 +153,10 @@ def test_which_build(trig_unit):
         assert lib.opc_trig_vectorised() == 0
         assert "_ZGV" not in symbols
     else:
-        # GCC on x86-64 glibc: libmvec's 2-, 4- and 8-wide sin and cos, one chosen at load time.
+        # GCC on x86-64 glibc: libmvec's 2-wide sin and cos, and the 4- (AVX2) and 8-wide
+        # (AVX-512F) ones unless forced off; which is called is chosen at load time.
         assert lib.opc_trig_vectorised() == 1
         if nm:
-            for name in ("_ZGVbN2v_sin", "_ZGVdN4v_sin", "_ZGVeN8v_sin", "_ZGVdN4v_cos"):
-                assert name in symbols
+            wide = ("_ZGVdN4v_sin", "_ZGVdN4v_cos", "_ZGVeN8v_sin", "_ZGVeN8v_cos")
+            for name in ("_ZGVbN2v_sin", "_ZGVbN2v_cos", *wide):
+                assert (name in symbols) == (build == "default" or name not in wide), name
