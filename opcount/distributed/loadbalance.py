@@ -38,6 +38,8 @@ A gap of zero proves the schedule optimal in the model.
 from __future__ import annotations
 
 import math
+import weakref
+from collections import OrderedDict
 from collections.abc import Sequence
 from dataclasses import dataclass
 from numbers import Real
@@ -173,11 +175,30 @@ def _busy_key(work, specs, model, topology) -> tuple:
     return _busy(work, specs, model, topology)[0]
 
 
+#: Per workload, the tasks of the partitions priced so far (the plan does not depend on the timing
+#: model, and a timing sweep prices the same partitions at every hop latency: UR5 `compare --plot`
+#: spent 35 of its 56 s routing them again); bounded per workload, gone with it.
+_PLAN_TASKS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+_PLAN_TASKS_PER_WORKLOAD = 4096
+
+
+def _plan_tasks(work: Workload, specs, topology: str) -> tuple:
+    """The tasks of `build_plan(work, specs, topology)`, remembered per workload."""
+    key = (topology, tuple((s.node, tuple(q.name for q in s.quantities)) for s in specs))
+    seen = _PLAN_TASKS.setdefault(work, OrderedDict())
+    if key in seen:
+        seen.move_to_end(key)
+        return seen[key]
+    tasks = seen[key] = build_plan(work, specs, topology).tasks
+    if len(seen) > _PLAN_TASKS_PER_WORKLOAD:
+        seen.popitem(last=False)
+    return tasks
+
+
 def _busy(work, specs, model, topology) -> tuple[tuple, tuple]:
     """`_busy_key` and the busiest resource (``("cpu", k)``, ``("link", k, k+1)`` or ``("bus",)``)."""
-    plan = build_plan(work, specs, topology)
     busy: dict[tuple, Real] = {}
-    for t in plan.tasks:
+    for t in _plan_tasks(work, specs, topology):
         busy[t.resource] = busy.get(t.resource, 0) + model.duration(t)
     values = list(busy.values())
     peak = max(values)
