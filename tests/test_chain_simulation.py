@@ -18,7 +18,7 @@ from test_spatial import URDFS, pin_from_chain, pin_from_urdf
 
 from opcount.analysis.analyze import analyze
 from opcount.cli import cli as main
-from opcount.errors import InvalidInputError
+from opcount.errors import InvalidInputError, OpcountError
 from opcount.model.urdf import chain_from_urdf
 from opcount.simulation.chain import make_chain_plant
 from opcount.simulation.simulate import Timing, default_scenario, simulate
@@ -296,3 +296,22 @@ def family_chain_rr():
     from opcount.model.families import family_chain
 
     return family_chain("spatial", 2)
+
+
+def test_a_struct_field_without_a_value_is_an_error_not_a_zero(ur5, monkeypatch):
+    # Every field of the generated parameter struct must be filled from the derivation; one the
+    # derivation no longer names (here: the masses) would otherwise simulate massless links.
+    import opcount.simulation.chain as sim_chain
+
+    chain, _ = ur5
+    real = sim_chain.derive_chain
+
+    def without_masses(*args, **kwargs):
+        derived = real(*args, **kwargs)
+        kept = tuple((s, v) for s, v in derived.parameters if not s.name.startswith("m_"))
+        return type("Derived", (), {"parameters": kept})()
+
+    compiled, _ = sim_chain.chain_library(chain, "central")
+    monkeypatch.setattr(sim_chain, "derive_chain", without_masses)
+    with pytest.raises(OpcountError, match=r"no value for parameter field\(s\) m\b"):
+        sim_chain._parameters(compiled, chain)

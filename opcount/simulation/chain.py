@@ -132,12 +132,18 @@ def _parameters(compiled: CompiledArm | RecursiveLibrary, chain: Chain):
         values.update(derive_chain(chain, control_law=control_law).parameters)
     names = chain_parameter_names(values)
     fields = {name for name, _ in ffi.typeof("opc_arm_params").fields}
+    filled = set()
     for sym, c_name in names.items():
         stem, idx = c_name[3:-1].split("[")
         if stem in fields:  # a recursive folder's struct holds the control law's parameters only
             getattr(params, stem)[int(idx)] = float(values[sym])
+            filled.add(stem)
     if "g" in fields and not any(s.name.startswith("g_") for s in values):
         params.g[0:3] = list(chain.gravity)
+        filled.add("g")
+    if fields - filled:  # a field left at 0 would simulate another robot without a word
+        raise OpcountError(f"internal: no value for parameter field(s) {', '.join(sorted(fields - filled))} "
+                           "of the generated struct")
     return params
 
 
