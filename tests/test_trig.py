@@ -160,3 +160,37 @@ def test_which_build(trig_unit):
             wide = ("_ZGVdN4v_sin", "_ZGVdN4v_cos", "_ZGVeN8v_sin", "_ZGVeN8v_cos")
             for name in ("_ZGVbN2v_sin", "_ZGVbN2v_cos", *wide):
                 assert (name in symbols) == (build == "default" or name not in wide), name
+
+
+INSTRUMENTED = {
+    "asan+ubsan": ["-O1", "-fsanitize=address,undefined", "-fno-sanitize-recover=all"],
+    "tsan": ["-O2", "-fsanitize=thread"],
+    "static, stack protector": ["-O2", "-static", "-fstack-protector-all"],
+}
+
+
+@pytest.mark.parametrize("build", list(INSTRUMENTED))
+def test_instrumented_programs_start_and_agree(build, tmp_path):
+    # The width is picked when the library loads; code that runs during relocation (an ifunc
+    # resolver) crashed these builds before their runtimes were up.
+    if CC is None:
+        pytest.skip("no C compiler")
+    files = generate(1).files
+    for name in ("opcount_trig.c", "opcount_trig.h"):
+        (tmp_path / name).write_text(files[name])
+    (tmp_path / "main.c").write_text(
+        '#include <stdio.h>\n#include "opcount_trig.h"\n'
+        "int main(void)\n{\n    double x[7] = {0.1, -0.2, 0.3, 1e3, 0.5, -6.0, 7.0}, s[7], c[7];\n"
+        "    int k;\n    opc_sincos_n(7, x, s, c);\n"
+        '    for (k = 0; k < 7; ++k)\n        printf("%.17g %.17g\\n", s[k], c[k]);\n    return 0;\n}\n')
+    exe = tmp_path / "main"
+    built = subprocess.run([CC, "-std=c99", *INSTRUMENTED[build], str(tmp_path / "main.c"),
+                            str(tmp_path / "opcount_trig.c"), "-o", str(exe), "-lm"], capture_output=True, text=True)
+    if built.returncode != 0:
+        pytest.skip(f"this toolchain cannot build {build}: {built.stderr.strip().splitlines()[-1:]}")
+    done = subprocess.run([str(exe)], capture_output=True, text=True, timeout=60)
+    assert done.returncode == 0, done.stderr
+    got = np.array([[float(v) for v in line.split()] for line in done.stdout.splitlines()])
+    x = [0.1, -0.2, 0.3, 1e3, 0.5, -6.0, 7.0]
+    _agree(got[:, 0], np.array([math.sin(v) for v in x]))
+    _agree(got[:, 1], np.array([math.cos(v) for v in x]))
