@@ -220,7 +220,7 @@ def bench_cpp(dofs: list[int], header_only: bool = False, reps: int = 11, target
         src = write_generated(generate(n), work / f"gen{n}")
         objs = []
 
-        def compile_c(source: str, stem: str, *flags: str) -> None:
+        def compile_c(source: str, stem: str, *flags: str, n=n, src=src, objs=objs) -> None:
             obj = work / f"gen{n}_{stem}.o"
             run([*cc, "-std=c99", "-O2", *flags, "-c", str(src / source), "-o", str(obj)])
             objs.append(str(obj))
