@@ -137,3 +137,25 @@ def test_schedules_do_not_depend_on_the_unit_of_time(dof, topology, hop):
         b = balance(dof, TimingModel(time_per_unit=unit, hop_latency=hop * unit), topology, objective="period")
         periods.append(b.timing.period / unit)
     assert max(periods) - min(periods) <= 1e-9 * max(periods)
+
+
+def test_remembered_plans_change_no_result_and_stay_within_their_budget(monkeypatch):
+    # The balancer remembers each partition's loads per workload across timing models; a sweep
+    # over hop latencies must find what a fresh balancer finds at each one.
+    from opcount.distributed import loadbalance as lb
+    from opcount.distributed.workload import planar_workload
+
+    work = planar_workload(5, False)
+    models = [TimingModel(time_per_unit=1e-6, hop_latency=h, per_scalar=1e-8) for h in (0, 1e-6, 3e-5)]
+    warm = [balance(work, m, exact=False).to_dict() for m in models]
+    cold = []
+    for m in models:
+        lb._PLAN_LOADS.pop(work, None)
+        cold.append(balance(work, m, exact=False).to_dict())
+    assert warm == cold
+    monkeypatch.setattr(lb, "_PLAN_LOADS_BUDGET", 50)
+    lb._PLAN_LOADS.pop(work, None)
+    balance(work, models[1], exact=False)
+    kept = lb._PLAN_LOADS[work]
+    assert kept.records == sum(len(v) for v in kept.plans.values())
+    assert kept.records <= 50 or len(kept.plans) == 1

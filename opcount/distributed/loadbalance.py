@@ -41,7 +41,7 @@ import math
 import weakref
 from collections import OrderedDict
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from numbers import Real
 
 import numpy as np
@@ -175,31 +175,41 @@ def _busy_key(work, specs, model, topology) -> tuple:
     return _busy(work, specs, model, topology)[0]
 
 
-#: Per workload, the tasks of the partitions priced so far (the plan does not depend on the timing
-#: model, and a timing sweep prices the same partitions at every hop latency: UR5 `compare --plot`
-#: spent 35 of its 56 s routing them again); bounded per workload, gone with it.
-_PLAN_TASKS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
-_PLAN_TASKS_PER_WORKLOAD = 4096
+#: Per workload, what each partition priced so far loads onto each resource: the plan does not
+#: depend on the timing model, and a timing sweep prices the same partitions at every hop
+#: latency (UR5 `compare --plot`: 22.7 s -> 15.1 s). Kept as (resource, kind, ops, scalars) per
+#: task, not the tasks (860 kB a plan at 50 joints, 260 kB so); at most this many records a workload.
+_PLAN_LOADS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+_PLAN_LOADS_BUDGET = 1 << 18  # ≈ 40 MB
 
 
-def _plan_tasks(work: Workload, specs, topology: str) -> tuple:
-    """The tasks of `build_plan(work, specs, topology)`, remembered per workload."""
+@dataclass
+class _Remembered:
+    plans: OrderedDict = field(default_factory=OrderedDict)
+    records: int = 0
+
+
+def _plan_loads(work: Workload, specs, topology: str) -> tuple:
+    """(resource, kind, ops, number of scalars) of each task of `build_plan(work, specs, topology)`,
+    in plan order, remembered per workload."""
     key = (topology, tuple((s.node, tuple(q.name for q in s.quantities)) for s in specs))
-    seen = _PLAN_TASKS.setdefault(work, OrderedDict())
-    if key in seen:
-        seen.move_to_end(key)
-        return seen[key]
-    tasks = seen[key] = build_plan(work, specs, topology).tasks
-    if len(seen) > _PLAN_TASKS_PER_WORKLOAD:
-        seen.popitem(last=False)
-    return tasks
+    kept = _PLAN_LOADS.setdefault(work, _Remembered())
+    if key in kept.plans:
+        kept.plans.move_to_end(key)
+        return kept.plans[key]
+    loads = kept.plans[key] = tuple((t.resource, t.kind, t.ops, len(t.scalars))
+                                    for t in build_plan(work, specs, topology).tasks)
+    kept.records += len(loads)
+    while kept.records > _PLAN_LOADS_BUDGET and len(kept.plans) > 1:
+        kept.records -= len(kept.plans.popitem(last=False)[1])
+    return loads
 
 
 def _busy(work, specs, model, topology) -> tuple[tuple, tuple]:
     """`_busy_key` and the busiest resource (``("cpu", k)``, ``("link", k, k+1)`` or ``("bus",)``)."""
     busy: dict[tuple, Real] = {}
-    for t in _plan_tasks(work, specs, topology):
-        busy[t.resource] = busy.get(t.resource, 0) + model.duration(t)
+    for resource, kind, ops, scalars in _plan_loads(work, specs, topology):
+        busy[resource] = busy.get(resource, 0) + model.duration_of(kind, ops, scalars)
     values = list(busy.values())
     peak = max(values)
     bottleneck = next(r for r, v in busy.items() if v == peak)

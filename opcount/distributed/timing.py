@@ -74,9 +74,13 @@ class TimingModel:
         object.__setattr__(self, "mul_cost", mul_cost)
 
     def duration(self, task: Task) -> Real:
-        if task.kind == "compute":
-            return self.cost(task) * self.time_per_unit
-        return self.hop_latency + self.per_scalar * len(task.scalars)
+        return self.duration_of(task.kind, task.ops, len(task.scalars))
+
+    def duration_of(self, kind: str, ops, scalars: int) -> Real:
+        """`duration` of a task given by its kind, its ops (compute) and its scalar count (message)."""
+        if kind == "compute":
+            return ops.cost(self.add_cost, self.mul_cost) * self.time_per_unit
+        return self.hop_latency + self.per_scalar * scalars
 
     def cost(self, task: Task) -> Real:
         """Cost units of a compute task (0 for a message)."""
