@@ -187,6 +187,7 @@ _PLAN_LOADS_BUDGET = 1 << 18  # ≈ 40 MB
 class _Remembered:
     plans: OrderedDict = field(default_factory=OrderedDict)
     records: int = 0
+    starts: dict = field(default_factory=dict)  # (add_cost, mul_cost) -> balanced sweep cuts
 
 
 def _plan_loads(work: Workload, specs, topology: str) -> tuple:
@@ -266,6 +267,27 @@ def _greedy_cuts(prefix: np.ndarray, rec_cuts: Sequence[int], dof: int, bound: f
     return [0, *fronts, *reversed(backs), L]
 
 
+def _balanced_start(work: Workload, prefix: np.ndarray, rec_cuts: Sequence[int], model: TimingModel) -> list[int]:
+    """Cuts of the out-and-back sweep with the least largest controller load (a bisection over
+    `_greedy_cuts`), remembered per workload and cost weights: the communication times of a
+    timing sweep do not change them."""
+    starts = _PLAN_LOADS.setdefault(work, _Remembered()).starts
+    weights = (model.add_cost, model.mul_cost)
+    if weights not in starts:
+        dof = work.dof
+        lo, hi = prefix[-1] / dof, prefix[-1]
+        best_cuts = _greedy_cuts(prefix, rec_cuts, dof, hi)
+        for _ in range(60):  # bisection on the largest controller load
+            mid = (lo + hi) / 2
+            cuts = _greedy_cuts(prefix, rec_cuts, dof, mid)
+            if cuts is None:
+                lo = mid
+            else:
+                hi, best_cuts = mid, cuts
+        starts[weights] = tuple(best_cuts)
+    return list(starts[weights])
+
+
 def sweep_candidates(arm: int | Workload, model: TimingModel, topology: str = "chain", control_law: bool = False,
                      max_passes: int | None = None) -> list[tuple[str, list[int]]]:
     """Node per quantity (in the recursive sweep order) of the tuned sweep partitions
@@ -283,16 +305,7 @@ def sweep_candidates(arm: int | Workload, model: TimingModel, topology: str = "c
     rec_cuts = [0, *np.cumsum(sizes).tolist()]
     starts = [("sweep/recursive-start", rec_cuts)]
     if dof > 1:
-        lo, hi = prefix[-1] / dof, prefix[-1]
-        best_cuts = _greedy_cuts(prefix, rec_cuts, dof, hi)
-        for _ in range(60):  # bisection on the largest controller load
-            mid = (lo + hi) / 2
-            cuts = _greedy_cuts(prefix, rec_cuts, dof, mid)
-            if cuts is None:
-                lo = mid
-            else:
-                hi, best_cuts = mid, cuts
-        starts.append(("sweep/balanced-start", best_cuts))
+        starts.append(("sweep/balanced-start", _balanced_start(work, prefix, rec_cuts, model)))
     free_comm = not model.hop_latency and not model.per_scalar
 
     def key(c):
