@@ -177,7 +177,7 @@ def _busy_key(work, specs, model, topology) -> tuple:
 
 #: Per workload, what each partition priced so far loads onto each resource: the plan does not
 #: depend on the timing model, and a timing sweep prices the same partitions at every hop
-#: latency (UR5 `compare --plot`: 21.4 s -> 13.9 s). Kept as (resource, kind, ops, scalars) per
+#: latency (UR5 `compare --plot`: 22 s -> 11 s with `_balanced_start`). Kept as (resource, kind, ops, scalars) per
 #: task, not the tasks (860 kB a plan at 50 joints, 260 kB so); at most this many records a workload.
 _PLAN_LOADS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 _PLAN_LOADS_BUDGET = 1 << 18  # ≈ 40 MB
