@@ -194,3 +194,22 @@ def test_instrumented_programs_start_and_agree(build, tmp_path):
     x = [0.1, -0.2, 0.3, 1e3, 0.5, -6.0, 7.0]
     _agree(got[:, 0], np.array([math.sin(v) for v in x]))
     _agree(got[:, 1], np.array([math.cos(v) for v in x]))
+
+
+def test_make_rebuilds_the_trig_unit_when_trig_changes(tmp_path):
+    # make TRIG=scalar after a default build (and back) must not leave the other build linked.
+    make, nm = shutil.which("make"), shutil.which("nm")
+    if CC is None or make is None or nm is None:
+        pytest.skip("needs a C compiler, make and nm")
+    for name, text in generate(2).files.items():
+        (tmp_path / name).write_text(text)
+
+    def vector_calls(*args):
+        subprocess.run([make, "-s", *args], cwd=tmp_path, check=True, capture_output=True)
+        out = subprocess.run([nm, str(tmp_path / "libopcount_arm.a")], capture_output=True, text=True).stdout
+        return "_ZGV" in out
+
+    default = vector_calls()
+    assert default == VECTOR_PLATFORM
+    assert not vector_calls("TRIG=scalar")
+    assert vector_calls() == default

@@ -10,6 +10,10 @@ from .chain_options import chain_from_options, chain_options
 from .options import arm_from_options, arm_options, cost_options, dof_option, form_option, output_options, resolve_dof
 from .render import emit, track
 
+#: What a terminal table keeps when all columns do not fit: the add and mult cost columns are
+#: the counts times the weights, and the total is kept.
+NARROW_COLUMNS = ("joint", "adds", "mults", "divs", "trig", "sign", "total_cost")
+
 __all__ = ["command"]
 
 
@@ -57,7 +61,8 @@ def command(dof, form, add_cost, mul_cost, control_law, terms, latex, masses, le
         return
     result = analyze(dof, form=form, add_cost=add_cost, mul_cost=mul_cost, control_law=control_law)
     title = f"opcount analyze: {dof}R planar arm, form '{form}', cost = {add_cost}*adds + {mul_cost}*mults"
-    emit(result.to_table(), result.to_dict(), fmt, output, result.summary(), result.notes, title)
+    emit(result.to_table(), result.to_dict(), fmt, output, result.summary(), result.notes, title,
+         narrow=NARROW_COLUMNS)
 
 
 def _chain(choice, form, add_cost, mul_cost, control_law, terms, latex, fmt, output):
@@ -79,4 +84,5 @@ def _chain(choice, form, add_cost, mul_cost, control_law, terms, latex, fmt, out
     result = analyze(choice.chain, form=form, add_cost=add_cost, mul_cost=mul_cost, control_law=control_law,
                      **choice.analysis_options)
     title = f"opcount analyze: {result.header}; form '{form}', cost = {add_cost}*adds + {mul_cost}*mults"
-    emit(result.to_table(), result.to_dict(), fmt, output, result.summary(), result.notes, title)
+    emit(result.to_table(), result.to_dict(), fmt, output, result.summary(), result.notes, title,
+         narrow=NARROW_COLUMNS)
