@@ -50,11 +50,9 @@ import sys
 from collections import Counter
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
-from importlib import resources
 from pathlib import Path
 from types import MappingProxyType
 
-import jinja2
 import pandas as pd
 import sympy as sp
 
@@ -69,6 +67,7 @@ from ..export import probe_folder
 from ..model.arm import PlanarArm, check_dof
 from ..version import __version__
 from .printer import ArmCPrinter
+from .templating import template_environment
 from .trig import TRIG_FILES, trig_lines
 
 __all__ = [
@@ -411,23 +410,6 @@ def _return_value(emitter: _Emitter, tau: sp.Symbol) -> str:
 # --- generation -----------------------------------------------------------------------------------
 
 
-def _environment() -> jinja2.Environment:
-    folder = resources.files("opcount.templates")
-
-    def load(name: str) -> str | None:
-        path = folder / name
-        return path.read_text(encoding="utf-8") if path.is_file() else None
-
-    return jinja2.Environment(
-        loader=jinja2.FunctionLoader(load),
-        undefined=jinja2.StrictUndefined,
-        keep_trailing_newline=True,
-        trim_blocks=True,
-        lstrip_blocks=True,
-        autoescape=False,
-    )
-
-
 def _cost(ops: OpCount, add_cost, mul_cost):
     return ops.cost(add_cost, mul_cost)
 
@@ -574,7 +556,7 @@ def generate(
 
 def render_files(context: dict, joints: Sequence[dict]) -> Mapping[str, str]:
     """Every file of the joints layout, rendered from `context` (and one joint.c per entry of `joints`)."""
-    env = _environment()
+    env = template_environment()
     files: dict[str, str] = {}
     for template, name in TEMPLATES:
         files[name] = env.get_template(template).render(context, file=name)

@@ -31,11 +31,9 @@ from __future__ import annotations
 import tempfile
 from dataclasses import dataclass
 from functools import lru_cache
-from importlib import resources
 from pathlib import Path
 from types import MappingProxyType
 
-import jinja2
 import sympy as sp
 
 from ..analysis.analyze import check_cost_weights
@@ -60,6 +58,7 @@ from .perjoint import (
     joint_file,
 )
 from .printer import ArmCPrinter, chain_parameter_names, parameter_fields
+from .templating import template_environment
 from .trig import trig_lines
 
 __all__ = ["generate_recursive", "load_recursive", "cached_recursive_library"]
@@ -76,17 +75,6 @@ class _StepPrinter(ArmCPrinter):
 
     def _print_Symbol(self, expr: sp.Symbol) -> str:
         return self._step_names.get(expr) or super()._print_Symbol(expr)
-
-
-def _environment() -> jinja2.Environment:
-    folder = resources.files("opcount.templates")
-
-    def load(name: str) -> str | None:
-        path = folder / name
-        return path.read_text(encoding="utf-8") if path.is_file() else None
-
-    return jinja2.Environment(loader=jinja2.FunctionLoader(load), undefined=jinja2.StrictUndefined,
-                              keep_trailing_newline=True, trim_blocks=True, lstrip_blocks=True, autoescape=False)
 
 
 @lru_cache(maxsize=8)
@@ -277,7 +265,7 @@ def generate_recursive(dof: int | Chain, add_cost: float | int = 1, mul_cost: fl
         "fwd_structs": fwd_structs, "bwd_structs": bwd_structs, "mem_structs": mem_structs, "joints": joints,
         "total": sum((j["total"] for j in joints), OpCount()),
     }
-    env = _environment()
+    env = template_environment()
     files = {name: env.get_template(template).render(context, file=name) for template, name in RECURSIVE_TEMPLATES}
     joint_template = env.get_template("recursive_joint.c.j2")
     for joint in joints:
