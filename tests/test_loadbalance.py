@@ -150,12 +150,12 @@ def test_remembered_plans_change_no_result_and_stay_within_their_budget(monkeypa
     warm = [balance(work, m, exact=False).to_dict() for m in models]
     cold = []
     for m in models:
-        lb._PLAN_LOADS.pop(work, None)
+        lb._REMEMBERED.pop(work, None)
         cold.append(balance(work, m, exact=False).to_dict())
     assert warm == cold
     monkeypatch.setattr(lb, "_PLAN_LOADS_BUDGET", 50)
-    lb._PLAN_LOADS.pop(work, None)
+    lb._REMEMBERED.pop(work, None)
     balance(work, models[1], exact=False)
-    kept = lb._PLAN_LOADS[work]
+    kept = lb._REMEMBERED[work]
     assert kept.records == sum(len(v) for v in kept.plans.values())
     assert kept.records <= 50 or len(kept.plans) == 1

@@ -175,11 +175,12 @@ def _busy_key(work, specs, model, topology) -> tuple:
     return _busy(work, specs, model, topology)[0]
 
 
-#: Per workload, what each partition priced so far loads onto each resource: the plan does not
-#: depend on the timing model, and a timing sweep prices the same partitions at every hop
-#: latency (UR5 `compare --plot`: 22 s -> 11 s with `_balanced_start`). Kept as (resource, kind, ops, scalars) per
-#: task, not the tasks (860 kB a plan at 50 joints, 260 kB so); at most this many records a workload.
-_PLAN_LOADS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+#: What the balancer remembers per workload across timing models (a timing sweep prices the same
+#: partitions at every hop latency; UR5 `compare --plot`: 22 s -> 11 s): each priced partition's
+#: (resource, kind, ops, scalars) per task, not its tasks (260 kB a plan at 50 joints, not 860 kB),
+#: at most _PLAN_LOADS_BUDGET records, oldest dropped first; and the sweep's balanced start per
+#: cost weights. Gone with the workload.
+_REMEMBERED: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 _PLAN_LOADS_BUDGET = 1 << 18  # ≈ 40 MB
 
 
@@ -190,11 +191,15 @@ class _Remembered:
     starts: dict = field(default_factory=dict)  # (add_cost, mul_cost) -> balanced sweep cuts
 
 
+def _remembered(work: Workload) -> _Remembered:
+    return _REMEMBERED.setdefault(work, _Remembered())
+
+
 def _plan_loads(work: Workload, specs, topology: str) -> tuple:
     """(resource, kind, ops, number of scalars) of each task of `build_plan(work, specs, topology)`,
     in plan order, remembered per workload."""
     key = (topology, tuple((s.node, tuple(q.name for q in s.quantities)) for s in specs))
-    kept = _PLAN_LOADS.setdefault(work, _Remembered())
+    kept = _remembered(work)
     if key in kept.plans:
         kept.plans.move_to_end(key)
         return kept.plans[key]
@@ -271,7 +276,7 @@ def _balanced_start(work: Workload, prefix: np.ndarray, rec_cuts: Sequence[int],
     """Cuts of the out-and-back sweep with the least largest controller load (a bisection over
     `_greedy_cuts`), remembered per workload and cost weights: the communication times of a
     timing sweep do not change them."""
-    starts = _PLAN_LOADS.setdefault(work, _Remembered()).starts
+    starts = _remembered(work).starts
     weights = (model.add_cost, model.mul_cost)
     if weights not in starts:
         dof = work.dof
