@@ -85,16 +85,21 @@ def _angles() -> np.ndarray:
 BUILD_FLAGS = {"default": [], "sse2": ["-DOPC_TRIG_NO_AVX2"], "scalar": ["-DOPC_TRIG_SCALAR"]}
 
 
+def _write_trig_unit(folder):
+    """opcount_trig.c and .h as generated, in `folder`."""
+    files = generate(1).files
+    for name in ("opcount_trig.c", "opcount_trig.h"):
+        (folder / name).write_text(files[name])
+    return folder
+
+
 @pytest.fixture(scope="module", params=list(BUILD_FLAGS))
 def trig_unit(request, tmp_path_factory):
     import cffi
 
     if CC is None:
         pytest.skip("no C compiler")
-    files = generate(1).files
-    work = tmp_path_factory.mktemp(f"trig-{request.param}")
-    for name in ("opcount_trig.c", "opcount_trig.h"):
-        (work / name).write_text(files[name])
+    work = _write_trig_unit(tmp_path_factory.mktemp(f"trig-{request.param}"))
     lib = work / "libtrig.so"
     flags = BUILD_FLAGS[request.param]
     subprocess.run([CC, "-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-pedantic", "-fPIC", "-shared", *flags,
@@ -175,12 +180,11 @@ def test_instrumented_programs_start_and_agree(build, tmp_path):
     # resolver) crashed these builds before their runtimes were up.
     if CC is None:
         pytest.skip("no C compiler")
-    files = generate(1).files
-    for name in ("opcount_trig.c", "opcount_trig.h"):
-        (tmp_path / name).write_text(files[name])
+    _write_trig_unit(tmp_path)
+    x = [0.1, -0.2, 0.3, 1e3, 0.5, -6.0, 7.0]
     (tmp_path / "main.c").write_text(
         '#include <stdio.h>\n#include "opcount_trig.h"\n'
-        "int main(void)\n{\n    double x[7] = {0.1, -0.2, 0.3, 1e3, 0.5, -6.0, 7.0}, s[7], c[7];\n"
+        f"int main(void)\n{{\n    double x[7] = {{{', '.join(map(repr, x))}}}, s[7], c[7];\n"
         "    int k;\n    opc_sincos_n(7, x, s, c);\n"
         '    for (k = 0; k < 7; ++k)\n        printf("%.17g %.17g\\n", s[k], c[k]);\n    return 0;\n}\n')
     exe = tmp_path / "main"
@@ -191,7 +195,6 @@ def test_instrumented_programs_start_and_agree(build, tmp_path):
     done = subprocess.run([str(exe)], capture_output=True, text=True, timeout=60)
     assert done.returncode == 0, done.stderr
     got = np.array([[float(v) for v in line.split()] for line in done.stdout.splitlines()])
-    x = [0.1, -0.2, 0.3, 1e3, 0.5, -6.0, 7.0]
     _agree(got[:, 0], np.array([math.sin(v) for v in x]))
     _agree(got[:, 1], np.array([math.cos(v) for v in x]))
 
