@@ -19,6 +19,7 @@ from pathlib import Path
 from .atomic import OutputSet, current_outputs
 from .columns import COST, column, csv_header, time_scale
 from .errors import InvalidInputError
+from .escaping import csv_cell, latex_text, markdown_text, visible
 from .paths import check_writable, probe_folder
 from .table import Table, as_table
 
@@ -140,9 +141,9 @@ def display_columns(frame) -> list[DisplayColumn]:
         numeric = any(_number(v) for v in values) and not all(isinstance(v, str) for v in values)
         label = _unit_label(unit)
         header = f"{info.short} ({label})" if label else info.short
-        latex = info.latex or _latex_escape(info.short)
+        latex = info.latex or latex_text(info.short)
         if label:
-            latex += f" ({_latex_escape(label)})"
+            latex += f" ({latex_text(label)})"
         out.append(DisplayColumn(str(name), header, latex, tuple(cells), numeric, unit, info.description))
     return out
 
@@ -166,9 +167,9 @@ def to_markdown(frame, summary: Mapping | None = None, notes=()) -> str:
         text += "\n" + _markdown_table(["quantity", "value"], [list(summary), values],
                                         [False, all(_looks_numeric(v) for v in values)])
     if lines := legend(cols):
-        text += "\n" + "".join(f"- {line}\n" for line in lines)
+        text += "\n" + "".join(f"- {markdown_text(line)}\n" for line in lines)
     for note in notes:
-        text += f"\n> note: {note}\n"
+        text += f"\n> note: {markdown_text(note)}\n"
     return text
 
 
@@ -181,7 +182,7 @@ def _looks_numeric(text: str) -> bool:
 
 
 def _markdown_table(headers, columns, numeric) -> str:
-    esc = lambda t: str(t).replace("|", "\\|")  # noqa: E731
+    esc = markdown_text  # a cell cannot open HTML, a link, a code span or another cell
     widths = [max(3, len(h), *(len(esc(x)) for x in col)) for h, col in zip(headers, columns)]
     def line(cells):
         return "| " + " | ".join(esc(c).rjust(w) if num else esc(c).ljust(w)
@@ -191,22 +192,13 @@ def _markdown_table(headers, columns, numeric) -> str:
     return line(headers) + rule + "".join(line(r) for r in rows)
 
 
-_LATEX_SPECIAL = {"&": r"\&", "%": r"\%", "$": r"\$", "#": r"\#", "_": r"\_", "{": r"\{", "}": r"\}",
-                  "~": r"\textasciitilde{}", "^": r"\textasciicircum{}", "\\": r"\textbackslash{}",
-                  "µ": r"$\mu$", "η": r"$\eta$", "≤": r"$\le$", "≥": r"$\ge$", "×": r"$\times$"}
-
-
-def _latex_escape(text: str) -> str:
-    return "".join(_LATEX_SPECIAL.get(ch, ch) for ch in str(text))
-
-
 def _latex_cell(text: str, numeric: bool, raw: bool) -> str:
     if raw:
         return f"${text}$"
     if numeric and "e" in text and _looks_numeric(text):
         mant, exp = text.split("e")
         return f"${mant}\\times 10^{{{int(exp)}}}$"
-    return _latex_escape(text)
+    return latex_text(text)
 
 
 def to_latex(frame, summary: Mapping | None = None, notes=(), title: str = "",
@@ -218,7 +210,7 @@ def to_latex(frame, summary: Mapping | None = None, notes=(), title: str = "",
     spec = "".join("r" if c.numeric else "l" for c in cols)
     out = []
     if title:
-        out.append(f"% {title}")
+        out.append(f"% {latex_text(title)}")
     out += [r"\begin{tabular}{" + spec + "}", r"\toprule",
             " & ".join(c.latex for c in cols) + r" \\", r"\midrule"]
     for row in zip(*(c.cells for c in cols)):
@@ -227,12 +219,12 @@ def to_latex(frame, summary: Mapping | None = None, notes=(), title: str = "",
     if summary:
         out.append(r"\midrule")
         for key, value in summary.items():
-            out.append(r"\multicolumn{" + str(len(cols)) + "}{l}{" + _latex_escape(f"{key}: {format_cell(value)}")
+            out.append(r"\multicolumn{" + str(len(cols)) + "}{l}{" + latex_text(f"{key}: {format_cell(value)}")
                        + r"} \\")
     out += [r"\bottomrule", r"\end{tabular}"]
     lines = legend(cols) + [f"note: {n}" for n in notes]
     if lines:
-        out.append(r"\par{\footnotesize " + r" \\ ".join(_latex_escape(x) for x in lines) + "}")
+        out.append(r"\par{\footnotesize " + r" \\ ".join(latex_text(x) for x in lines) + "}")
     return "\n".join(out) + "\n"
 
 
@@ -242,12 +234,22 @@ def to_csv(frame, summary: Mapping | None = None, notes=()) -> str:
     (``pandas.read_csv(path, comment="#")`` reads the table back)."""
     buf = io.StringIO()
     for key, value in (summary or {}).items():
-        buf.write(f"# {key}: {value}\n")
+        buf.write(f"# {visible(key)}: {visible(value)}\n")
     for note in notes:
-        buf.write(f"# note: {note}\n")
+        buf.write(f"# note: {visible(note)}\n")
+    import pandas as pd
+
     if isinstance(frame, Table):  # pandas writes the CSV (its quoting and number format)
         frame = frame.to_pandas()
-    frame.rename(columns={c: csv_header(c) for c in frame.columns}).to_csv(buf, index=False)
+    frame = frame.rename(columns={c: csv_cell(csv_header(c)) for c in frame.columns})
+    # A name from a model file never starts a spreadsheet formula; other cells keep their type.
+    changed = {c: [csv_cell(v) for v in frame[c]] for c in frame.columns if frame[c].dtype == object}
+    changed = {c: v for c, v in changed.items() if v != list(frame[c])}
+    if changed:
+        frame = frame.copy()
+        for c, values in changed.items():
+            frame[c] = pd.Series(values, index=frame.index, dtype=object)
+    frame.to_csv(buf, index=False)
     return buf.getvalue()
 
 

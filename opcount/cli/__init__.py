@@ -11,6 +11,7 @@ import click
 
 from ..atomic import OutputSet
 from ..errors import OpcountError
+from ..escaping import terminal_text
 from ..interrupts import install_handlers, interrupted
 
 __all__ = ["cli", "main", "COMMANDS"]
@@ -45,10 +46,10 @@ class _OneLineErrors(click.Group):
             click.echo("opcount: aborted", err=True)
             sys.exit(1)
         except click.ClickException as exc:
-            click.echo(f"opcount: error: {exc.format_message()}", err=True)
+            click.echo(f"opcount: error: {terminal_text(exc.format_message())}", err=True)
             sys.exit(2)
         except OpcountError as exc:
-            click.echo(f"opcount: error: {exc}", err=True)
+            click.echo(f"opcount: error: {terminal_text(str(exc))}", err=True)
             sys.exit(2)
         except _ReaderGone:  # `opcount ... | head`: a reader that stopped early is not an error
             _silence_stdout()  # no second EPIPE at exit

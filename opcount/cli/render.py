@@ -13,6 +13,7 @@ from rich.table import Table as RichTable
 from rich.text import Text
 
 from ..columns import units_for
+from ..escaping import terminal_text
 from ..export import display_columns, format_cell, legend, to_csv, to_json, to_latex, to_markdown, write_atomic
 from ..table import Table, as_table
 
@@ -21,7 +22,7 @@ __all__ = ["emit", "note", "track", "choose_columns"]
 
 def note(text: str) -> None:
     """A one-line remark on stderr (never mixed into exported data)."""
-    click.echo(f"note: {text}", err=True)
+    click.echo(f"note: {terminal_text(text)}", err=True)
 
 
 def _min_width(c) -> int:
@@ -56,7 +57,7 @@ def choose_columns(frame: Table, wanted: str | None, narrow: Sequence[str] | Non
 
 def _rich(frame: Table, summary: Mapping | None, title: str, console: Console) -> None:
     if title:
-        console.print(Text(title, style="italic"))  # wraps at words across the full width
+        console.print(Text(terminal_text(title), style="italic"))  # wraps at words across the full width
     table = RichTable(title_justify="left")
     cols = display_columns(frame)
     for c in cols:
@@ -64,21 +65,21 @@ def _rich(frame: Table, summary: Mapping | None, title: str, console: Console) -
         # headers break only between words.
         table.add_column(c.header, justify="right" if c.numeric else "left", overflow="fold",
                          min_width=_min_width(c))
-    for row in zip(*(c.cells for c in cols)):
-        table.add_row(*row)
+    for row in zip(*(c.cells for c in cols)):  # Text: a cell is never read as rich markup
+        table.add_row(*(Text(terminal_text(x)) for x in row))
     need = 1 + sum(3 + _min_width(c) for c in cols)
     if need > console.width:  # too wide even at its narrowest: longer lines, never a cut number
         console.width = need
     console.print(table)
     lines = legend(cols)
     if lines:
-        console.print(Text("\n".join(lines), style="dim"))
+        console.print(Text("\n".join(terminal_text(x) for x in lines), style="dim"))
     if summary:
         extra = RichTable(show_header=False, box=None)
         extra.add_column(style="bold", overflow="fold")
         extra.add_column(justify="right", overflow="fold")
         for key, value in summary.items():
-            extra.add_row(key, format_cell(value))
+            extra.add_row(Text(terminal_text(key)), Text(terminal_text(format_cell(value))))
         console.print(extra)
 
 

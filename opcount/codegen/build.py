@@ -208,6 +208,20 @@ def _declarations(folder: Path, cc=None) -> str:
     return _run([*find_compiler(cc), "-E", "-P", "-I", str(folder), "-x", "c", "-"], "preprocessing", stub)
 
 
+def _ffi_for(declarations: str):
+    """A cffi FFI that knows the generated declarations; one line, not cffi's traceback, if it
+    cannot read them (they are opcount's own, so that is a bug or a tampered folder)."""
+    import cffi
+
+    ffi = cffi.FFI()
+    try:
+        ffi.cdef(declarations)
+    except (cffi.CDefError, cffi.FFIError) as exc:
+        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        raise BuildError(f"the generated header holds declarations cffi cannot read: {first[:200]}") from None
+    return ffi
+
+
 def _gains(name: str, values) -> tuple[float, ...]:
     try:
         out = None if isinstance(values, (str, bytes)) else tuple(float(v) for v in values)
@@ -249,10 +263,8 @@ class CompiledArm:
     """A loaded library of generated controllers (see the module docstring)."""
 
     def __init__(self, library: Path, declarations: str, workdir: tempfile.TemporaryDirectory | None = None):
-        import cffi
 
-        self.ffi = cffi.FFI()
-        self.ffi.cdef(declarations)
+        self.ffi = _ffi_for(declarations)
         self.declarations = declarations
         try:
             self.lib = self.ffi.dlopen(str(library))
@@ -334,7 +346,6 @@ class RecursiveLibrary:
     """
 
     def __init__(self, folder: Path, workdir: tempfile.TemporaryDirectory) -> None:
-        import cffi
 
         try:
             library = compile_folder(folder, Path(workdir.name) / "libopcount_recursive.so")
@@ -345,8 +356,7 @@ class RecursiveLibrary:
             raise
         if done.returncode != 0:
             raise BuildError(f"preprocessing opcount_arm.h failed: {done.stderr.strip()[:300]}")
-        self.ffi = cffi.FFI()
-        self.ffi.cdef(done.stdout)
+        self.ffi = _ffi_for(done.stdout)
         self.lib = self.ffi.dlopen(str(library))
         self._workdir = workdir
         if workdir is not None:  # removed with the object (or at exit), explicitly: no ResourceWarning
