@@ -99,11 +99,11 @@ _COMMENT_OPEN = re.compile(r"/(?=\*)")
 
 def c_comment(text) -> str:
     """`text` for the inside of a C block comment: ASCII only, no newline, ``*/`` and ``/*``
-    broken by a space, backslashes doubled (so no line splice can join the next line) and
-    ``??`` broken (no trigraph)."""
-    text = visible(str(text).replace("\\", "\\\\"), ascii_only=True)
+    broken by a space, a backslash shown as ``\\x5c`` (no line splice, however the line is cut)
+    and ``??`` as ``?\\x3f`` (no trigraph)."""
+    text = "".join("\\x5c" if ch == "\\" else visible(ch, ascii_only=True) for ch in str(text))
     text = _COMMENT_OPEN.sub("/ ", _COMMENT_CLOSE.sub("* ", text))
-    return text.replace("??", "?\\?")
+    return text.replace("??", "?\\x3f")
 
 
 def c_string(text) -> str:
