@@ -252,29 +252,35 @@ def derive_chain(
         if j.kind == "P":
             # The joint slides frame i along R_fixed z_i by q_i.
             slide = _matvec(r_fixed[k], axes[k])
-            p = b.vec(f"p{i}", [p[d] + slide[d] * q[k] for d in range(3)], i, f"origin of frame {i} in frame {i - 1}")
+            p = b.vec(f"p{i}", [p[d] + slide[d] * q[k] for d in range(3)], i,
+                      f"origin of frame {i} in frame {chain.parents[k]}")
         origins.append(p)
         rotations.append(_JointRotation(b, j.kind, axes[k], S.s[k], S.c[k], i))
 
     def to_child(k: int, v) -> list[sp.Expr]:
-        """R_i^T v: a frame i-1 vector in frame i (k = i - 1)."""
+        """R_i^T v: a vector of the parent's frame in frame i (k = i - 1)."""
         return rotations[k].apply(_matvec(_transpose(r_fixed[k]), v), transpose=True)
 
     def to_parent(k: int, v, stem: str, what: str) -> list[sp.Expr]:
-        """R_i v: a frame i vector in frame i-1, J applied first (named), then the numeric R_fixed."""
-        inner = b.vec(f"{stem}J", rotations[k].apply(v, transpose=False), k, f"{what}, joint-rotated")
-        return b.vec(stem, _matvec(r_fixed[k], inner), k, what)
+        """R_i v: a frame i vector in its parent's frame, J applied first (named), then the numeric
+        R_fixed; the quantities belong to the parent's link (k = i - 1)."""
+        link = chain.parents[k]
+        inner = b.vec(f"{stem}J", rotations[k].apply(v, transpose=False), link, f"{what}, joint-rotated")
+        return b.vec(stem, _matvec(r_fixed[k], inner), link, what)
 
     g = []
     for d, x in enumerate(chain.gravity):
         g.append(param(f"g_{_AXES[d]}", x, True) if symbolic_geometry and num(x) != 0 else num(x))
 
-    # ---- outward
+    # ---- outward (parents before children: a joint's parent is the base or an earlier joint)
     zero = [sp.Integer(0)] * 3
-    w_prev, dw_prev, a_prev, U_prev = zero, zero, [-x for x in g], None
+    base_state = (zero, zero, [-x for x in g], None)
     W, DW, A, U = [], [], [], []
     for k, j in enumerate(joints):
         i = k + 1
+        parent = chain.parents[k]
+        w_prev, dw_prev, a_prev, U_prev = base_state if parent == 0 else (
+            W[parent - 1], DW[parent - 1], A[parent - 1], U[parent - 1])
         zq = [x * qd[k] for x in axes[k]]
         w_in = to_child(k, w_prev)
         dw_in = to_child(k, dw_prev)
@@ -290,22 +296,21 @@ def derive_chain(
             t = a_prev
         else:
             up = _matvec(U_prev, origins[k])
-            t = b.vec(f"t{i}", [a_prev[d] + up[d] for d in range(3)], i, f"acceleration of origin {i}, frame {i - 1}")
+            t = b.vec(f"t{i}", [a_prev[d] + up[d] for d in range(3)], i,
+                      f"acceleration of origin {i}, frame {parent}")
         a = to_child(k, t)
         if j.kind == "P":
             cor = _cross(w, zq)
             a = [a[d] + 2 * cor[d] + axes[k][d] * qdd[k] for d in range(3)]
         a = b.vec(f"a{i}", a, i, f"linear acceleration of origin {i}")
-        U_prev = _u_matrix(b, i, w, dw)
-        w_prev, dw_prev, a_prev = w, dw, a
         W.append(w)
         DW.append(dw)
         A.append(a)
-        U.append(U_prev)
+        U.append(_u_matrix(b, i, w, dw))
 
-    # ---- inward
+    # ---- inward (children before parents): f_i, n_i sum what every child transmits
     taus = []
-    f_next = n_next = None
+    force: dict[int, tuple[list, list]] = {}  # joint (1-based) -> its f_i, n_i
     for k in reversed(range(n)):
         i = k + 1
         j = joints[k]
@@ -322,14 +327,22 @@ def derive_chain(
         Idw = _matvec(inertia, DW[k])
         ha = _cross(h, A[k])
         N = b.vec(f"N{i}", [Idw[d] + gyro[d] + ha[d] for d in range(3)], i, f"inertial moment of link {i}")
-        if f_next is None:
+        children = chain.children(i)
+        if not children:
             f, nn = F, N
         else:
-            rf = to_parent(k + 1, f_next, f"rf{i}", f"force of link {i + 1} on link {i}, frame {i}")
-            rn = to_parent(k + 1, n_next, f"rn{i}", f"moment of link {i + 1} on link {i}, frame {i}")
-            lever = _cross(origins[k + 1], rf)
-            f = b.vec(f"f{i}", [F[d] + rf[d] for d in range(3)], i, f"force at joint {i}")
-            nn = b.vec(f"n{i}", [N[d] + rn[d] + lever[d] for d in range(3)], i, f"moment at joint {i}")
+            f, nn = list(F), list(N)
+            for c in children:
+                # A serial chain's names (rf2, rn2: what link 3 transmits to link 2) stay as they were.
+                tag = f"{i}" if len(children) == 1 else f"{i}c{c}"
+                f_c, n_c = force.pop(c)
+                rf = to_parent(c - 1, f_c, f"rf{tag}", f"force of link {c} on link {i}, frame {i}")
+                rn = to_parent(c - 1, n_c, f"rn{tag}", f"moment of link {c} on link {i}, frame {i}")
+                lever = _cross(origins[c - 1], rf)
+                f = [f[d] + rf[d] for d in range(3)]
+                nn = [nn[d] + rn[d] + lever[d] for d in range(3)]
+            f = b.vec(f"f{i}", f, i, f"force at joint {i}")
+            nn = b.vec(f"n{i}", nn, i, f"moment at joint {i}")
         load = nn if j.kind == "R" else f
         tau = sum((axes[k][d] * load[d] for d in range(3)), sp.Integer(0))
         if j.armature:
@@ -339,7 +352,7 @@ def derive_chain(
         if j.coulomb:
             tau += param(f"fc_{i}", j.coulomb, not numeric_inertia) * _sgn(i)
         taus.append(_output(b, i, tau))
-        f_next, n_next = f, nn
+        force[i] = (f, nn)
     taus.reverse()
 
     quantities = tuple(b.quantities)

@@ -1,11 +1,17 @@
-"""Serial chains of revolute and prismatic joints: placements, axes and inertias.
+"""Kinematic trees of revolute and prismatic joints: placements, axes and inertias.
 
-A `Chain` is N joints in series from a fixed base. Joint i sits in frame i-1 at a
-fixed placement (rotation, translation); its motion (a rotation about `axis` for
-'R', a translation along it for 'P') gives frame i, to which link i is attached::
+A `Chain` is N joints from a fixed base, each with a parent: the previous joint by default
+(a serial chain), any earlier joint or the base in a tree (a humanoid, a dual arm, a hand;
+`parents`, as Pinocchio's ``Model.parents`` and RBDL's ``lambda``). Joint i sits in the
+frame of its parent at a fixed placement (rotation, translation); its motion (a rotation
+about `axis` for 'R', a translation along it for 'P') gives frame i, to which link i is
+attached::
 
     base (frame 0) --placement 1--> joint 1 --q1--> frame 1 (link 1)
-                   --placement 2--> joint 2 --q2--> frame 2 (link 2) ...
+                   --placement 2--> joint 2 --q2--> frame 2 (link 2) ...      (serial)
+
+    base --> joint 1 --> joint 2 --> joint 3        parents = (0, 1, 2, 1, 4)
+                    +--> joint 4 --> joint 5        (1-based, 0 the base)
 
 Every vector of a joint (axis, centre of mass) and its inertia are expressed in
 the joint's own frame i. All numbers are plain floats in tuples, so a chain is
@@ -175,12 +181,16 @@ class Chain:
     name : str
     notes : tuple of str
         What a loader merged, assumed or dropped (e.g. a link without ``<inertial>``).
+    parents : sequence of int, optional
+        The parent of each joint, 1-based with 0 the base, each before its child
+        (``parents[i-1] < i``); default the serial chain ``(0, 1, ..., N-1)``.
     """
 
     joints: tuple[Joint, ...]
     gravity: tuple[float, float, float] = STANDARD_GRAVITY_VECTOR
     name: str = "chain"
     notes: tuple[str, ...] = field(default=(), compare=False)
+    parents: tuple[int, ...] | None = None
 
     def __post_init__(self) -> None:
         joints = tuple(self.joints)
@@ -195,6 +205,7 @@ class Chain:
         object.__setattr__(self, "gravity", _tup(_floats(f"chain {self.name}: gravity", self.gravity, (3,))))
         object.__setattr__(self, "name", str(self.name))
         object.__setattr__(self, "notes", tuple(str(n) for n in self.notes))
+        object.__setattr__(self, "parents", _parents(self.name, self.parents, len(joints)))
 
     @property
     def dof(self) -> int:
@@ -207,6 +218,40 @@ class Chain:
     def inertial_parameters(self) -> tuple[tuple[float, ...], ...]:
         """Per link, the 10 parameters of `Joint.inertial_parameters`."""
         return tuple(j.inertial_parameters() for j in self.joints)
+
+    @property
+    def serial(self) -> bool:
+        """Whether every joint's parent is the one before it."""
+        return self.parents == tuple(range(self.dof))
+
+    def children(self, i: int) -> tuple[int, ...]:
+        """The joints (1-based) whose parent is joint `i` (0: the base), in order."""
+        return tuple(k + 1 for k, p in enumerate(self.parents) if p == i)
+
+    @property
+    def depth(self) -> int:
+        """Joints on the longest path from the base to a leaf (N for a serial chain)."""
+        depth = [0] * (self.dof + 1)
+        for k, p in enumerate(self.parents):
+            depth[k + 1] = depth[p] + 1
+        return max(depth)
+
+
+def _parents(name: str, parents, n: int) -> tuple[int, ...]:
+    if parents is None:
+        return tuple(range(n))
+    try:
+        out = tuple(int(p) for p in parents)
+        exact = all(int(p) == p for p in parents)
+    except (TypeError, ValueError, OverflowError):
+        out, exact = (), False
+    if not exact or len(out) != n:
+        raise InvalidInputError(f"chain {name}: parents must be {n} whole numbers, one per joint, got {shown(parents)}")
+    bad = [i for i, p in enumerate(out, start=1) if not 0 <= p < i]
+    if bad:
+        raise InvalidInputError(f"chain {name}: the parent of joint {bad[0]} must be the base (0) or an earlier "
+                                f"joint (1..{bad[0] - 1}), got {out[bad[0] - 1]}")
+    return out
 
 
 # --- small rotation helpers (shared by the loaders) ---------------------------------------
