@@ -247,8 +247,8 @@ def test_bad_input_one_line_exit_2(tmp_path, case):
     else:
         args = ["analyze", "--urdf", UR5, "--tip", "tool0", "--form", "paper"]
     for command in ("analyze", "compare"):
-        if command == "compare" and case == "paper":
-            continue
+        if command == "compare" and case == "paper" or command == "analyze" and case == "leaves":
+            continue  # analyze takes a tree (tests/test_tree.py); compare refuses one
         res = run(command, *args[1:])
         assert res.exit_code == 2, (case, command, res.output)
         assert res.stdout == "", (case, command)

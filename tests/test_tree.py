@@ -166,3 +166,88 @@ def test_random_trees_equal_pinocchio(case):
     tree, seed = case
     q, qd, qdd = _states(tree.dof, seed)
     assert _relative(chain_inverse_dynamics(tree, q, qd, qdd), _pin_tau(_pin_model(tree), tree, q, qd, qdd)) < 1e-9
+
+
+# -- the recursive split along the tree's edges ------------------------------------------------------
+
+def _cost(ops) -> float:
+    return ops.adds + 4 * ops.mults
+
+
+@pytest.mark.parametrize("robot, tips", [
+    ("talos_data/robots/talos_reduced.urdf", None),
+    ("solo_description/robots/solo12.urdf", None),
+    ("baxter_description/urdf/baxter.urdf", ["left_gripper", "right_gripper"]),
+])
+def test_the_recursive_split_of_a_tree_follows_its_edges(robot, tips):
+    from opcount.counting.ops import dag_count
+    from opcount.counting.recursive import recursive_scheme_of
+    from opcount.dynamics.spatial import derive_chain
+    from opcount.model.urdf_tree import tree_from_urdf
+
+    tree = tree_from_urdf(robot_file(robot), tips=tips)
+    program = derive_chain(tree).program
+    scheme = recursive_scheme_of(program)
+    # Every quantity is computed by exactly one controller: the split's sum is the central cost.
+    assert sum(_cost(scheme.controller_ops(i)) for i in range(1, tree.dof + 1)) == _cost(dag_count(program.quantities))
+    # A step receives only from its parent (forward) and its children (backward), and a root's
+    # forward step and backward send are empty: the messages run along the tree's edges.
+    for i in range(1, tree.dof + 1):
+        parent = tree.parents[i - 1]
+        if parent == 0:
+            assert scheme.forward[i - 1].receives == () and scheme.backward[i - 1].sends == ()
+        else:
+            assert set(scheme.forward[i - 1].receives) <= set(scheme.forward[parent - 1].sends)
+            assert set(scheme.backward[i - 1].sends) <= set(scheme.backward[parent - 1].receives)
+        if not tree.children(i):
+            assert scheme.forward[i - 1].sends == () and scheme.backward[i - 1].receives == ()
+    # Branches run in parallel: the critical path lies between the deepest path's two steps and
+    # that path's forward steps plus every backward step, well below the central cost.
+    leaves = [i for i in range(1, tree.dof + 1) if not tree.children(i)]
+    lower = max(_along(scheme, tree, leaf, "both") for leaf in leaves)
+    upper = max(_along(scheme, tree, leaf, "forward") for leaf in leaves) + sum(
+        _cost(step.ops) for step in scheme.backward)
+    path = scheme.critical_path(_cost)
+    assert lower <= path <= upper
+    assert path < _cost(dag_count(program.quantities)) / 1.9
+
+
+def _along(scheme, tree, leaf, steps) -> float:
+    """The cost of the steps of every controller from `leaf` up to the base."""
+    total, node = 0.0, leaf
+    while node:
+        total += _cost(scheme.forward[node - 1].ops)
+        if steps == "both":
+            total += _cost(scheme.backward[node - 1].ops)
+        node = tree.parents[node - 1]
+    return total
+
+
+@settings(max_examples=10, deadline=None)
+@given(random_trees())
+def test_the_recursive_split_of_a_tree_run_as_isolated_controllers_gives_pinocchios_torques(case):
+    # Each controller holds only its own memory and what its parent and children send it.
+    from opcount.counting.recursive import recursive_scheme_of, run_scheme
+    from opcount.dynamics.newton_euler import ArmSymbols
+    from opcount.dynamics.spatial import derive_chain
+
+    tree, seed = case
+    derivation = derive_chain(tree)
+    scheme = recursive_scheme_of(derivation.program)
+    q, qd, qdd = _states(tree.dof, seed)
+    S = ArmSymbols(tree.dof)
+    values = dict(derivation.parameters)
+    for k in range(tree.dof):
+        values.update({S.q[k]: q[k], S.qd[k]: qd[k], S.qdd[k]: qdd[k]})
+    tau = run_scheme(scheme, values)
+    assert _relative(tau, _pin_tau(_pin_model(tree), tree, q, qd, qdd)) < 1e-9
+
+
+def test_analyze_takes_a_whole_tree_and_compare_refuses_it_in_one_line(run):
+    path = robot_file("solo_description/robots/solo12.urdf")
+    res = run("analyze", "--urdf", str(path), "--form", "recursive", "--format", "json")
+    assert res.exit_code == 0, res.output
+    res = run("compare", "--urdf", str(path))
+    assert res.exit_code == 2
+    lines = [ln for ln in res.stderr.splitlines() if not ln.startswith("note:")]
+    assert len(lines) == 1 and "kinematic tree" in lines[0]

@@ -15,11 +15,13 @@ def chain_options(f):
     """--urdf FILE | --dh FILE.toml, --base/--tip LINK, --snap, --numeric-inertia, --symbolic-geometry."""
     opts = [
         click.option("--urdf", type=click.Path(dir_okay=False), default=None,
-                     help="A serial arm from a URDF file (meshes are never loaded)."),
+                     help="A robot from a URDF file: the whole tree of movable joints below --base, or "
+                          "the joints to each --tip (meshes are never loaded)."),
         click.option("--dh", "dh_file", type=click.Path(dir_okay=False), default=None,
                      help="A serial arm from a DH table in TOML (standard or modified convention)."),
-        click.option("--base", default=None, help="With --urdf: the chain's base link (default: the root)."),
-        click.option("--tip", default=None, help="With --urdf: the chain's tip link (default: the only leaf)."),
+        click.option("--base", default=None, help="With --urdf: the fixed base link (default: the root)."),
+        click.option("--tip", multiple=True, help="With --urdf: a tip link; one gives the serial chain to "
+                                                  "it, several the tree to them (default: every joint)."),
         click.option("--snap", type=float, default=1e-9, show_default=True,
                      help="Geometry within this of 0 or +-1 is made exact (and exploited)."),
         click.option("--numeric-inertia", is_flag=True,
@@ -48,12 +50,17 @@ class ModelChoice:
                 "snap": self.snap}
 
 
-def chain_from_options(urdf, dh_file, base, tip, snap, numeric_inertia, symbolic_geometry):
-    """The `ModelChoice` of --urdf/--dh, or None when neither is given (the planar arm)."""
+def chain_from_options(urdf, dh_file, base, tip, snap, numeric_inertia, symbolic_geometry, *,
+                       trees: str | None = None):
+    """The `ModelChoice` of --urdf/--dh, or None when neither is given (the planar arm).
+
+    `trees`: None when the command takes a kinematic tree, else the command's name for the line
+    that refuses one (its split, C and plant follow a chain of controllers today)."""
     if urdf and dh_file:
         raise click.UsageError("give --urdf or --dh, not both")
+    tips = tuple(tip or ())
     if not urdf and not dh_file:
-        for name, value in (("--base", base), ("--tip", tip)):
+        for name, value in (("--base", base), ("--tip", tips or None)):
             if value is not None:
                 raise click.UsageError(f"{name} needs --urdf")
         if numeric_inertia or symbolic_geometry:
@@ -61,17 +68,20 @@ def chain_from_options(urdf, dh_file, base, tip, snap, numeric_inertia, symbolic
         return None
     if not (0 <= snap < 1e-2):
         raise click.BadParameter(f"must be between 0 and 0.01, got {snap}", param_hint="'--snap'")
-    if dh_file and (base or tip):
+    if dh_file and (base or tips):
         raise click.UsageError("--base and --tip apply to --urdf only")
     try:
         if urdf:
-            from ..model.urdf import chain_from_urdf
+            from ..model.urdf_tree import robot_from_urdf
 
-            chain = chain_from_urdf(urdf, base=base, tip=tip)
+            chain = robot_from_urdf(urdf, base=base, tips=tips)
         else:
             from ..model.dh import load_dh_toml
 
             chain = load_dh_toml(dh_file)
     except RecursionError:
         raise InvalidInputError(f"{urdf or dh_file}: nested too deeply") from None
+    if trees is not None and not chain.serial:
+        raise InvalidInputError(f"{chain.label} is a kinematic tree (depth {chain.depth}): {trees} takes serial "
+                                "chains only for now (analyze and derive take trees); pick one chain with --tip")
     return ModelChoice(chain, numeric_inertia, symbolic_geometry, snap)

@@ -51,7 +51,8 @@ def command(dof, forms, add_cost, mul_cost, control_law, time_per_unit, hop_late
     """
     check_distinct_outputs(plot=plot, output=output)
     timing = any(v is not None for v in (time_per_unit, hop_latency, per_scalar, topology, plot))
-    choice = chain_from_options(urdf, dh_file, base, tip, snap, numeric_inertia, symbolic_geometry)
+    choice = chain_from_options(urdf, dh_file, base, tip, snap, numeric_inertia, symbolic_geometry,
+                                trees="compare")
     if choice is not None and dof is not None:
         raise click.UsageError("--dof does not apply with --urdf/--dh (the file fixes N)")
     if timing:

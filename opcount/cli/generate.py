@@ -52,7 +52,8 @@ def command(dof, out, form, masses, lengths, gravity, params, bake_params, force
     opc_mass_matrix and opc_bias in central.c (form 'cse'), or its recursive split
     (form 'recursive': the spatial quantities crossing each joint are the messages).
     """
-    choice = chain_from_options(urdf, dh_file, base, tip, snap, numeric_inertia, symbolic_geometry)
+    choice = chain_from_options(urdf, dh_file, base, tip, snap, numeric_inertia, symbolic_geometry,
+                                trees="generate")
     if choice is not None:
         if dof is not None or masses or lengths or params or gravity is not None:
             raise click.UsageError("--dof, --masses, --lengths, --gravity and --params describe the planar arm; "
@@ -102,7 +103,7 @@ def _chain(choice, out, form, bake_params, force, add_cost, mul_cost, source, ba
                                  param_hint="'--form'")
     check_output_folder(out, force)
     model = f"--{kind} {shlex.quote(str(source))}"
-    model += "".join(f" --{k} {shlex.quote(v)}" for k, v in (("base", base), ("tip", tip)) if v)
+    model += "".join(f" --{k} {shlex.quote(v)}" for k, v in (("base", base), *(("tip", t) for t in tip or ())) if v)
     if choice.snap != 1e-9:
         model += f" --snap {choice.snap:g}"
     if choice.symbolic_geometry:

@@ -131,7 +131,8 @@ def command(dof, masses, lengths, gravity, params, controllers, duration, accoun
     from ..simulation.trajectory import chain_trajectory, default_trajectory
 
     check_distinct_outputs(csv=csv_path, plot=plot_path, output=output)
-    choice = chain_from_options(urdf, dh_file, base, tip, snap, numeric_inertia, symbolic_geometry)
+    choice = chain_from_options(urdf, dh_file, base, tip, snap, numeric_inertia, symbolic_geometry,
+                                trees="simulate")
     if choice is not None:
         if dof is not None or masses or lengths or params or gravity is not None:
             raise click.UsageError("--dof, --masses, --lengths, --gravity and --params describe the planar arm; "

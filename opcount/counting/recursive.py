@@ -116,6 +116,23 @@ class RecursiveScheme:
                 used.update(s for s in qty.operands if s in self.program.trig_inputs)
         return len(used)
 
+    def critical_path(self, cost: Callable[[OpCount], float]) -> float:
+        """The longest chain of steps that wait for each other, by `cost` of their counts: one
+        cycle's latency with free messages and each controller on its own processor. Branches of
+        a tree run in parallel, so it follows the deepest path, not the joint count (on a chain,
+        the sum of every step)."""
+        parents = self.program.parents
+        fwd_done = [0.0] * (self.dof + 1)
+        for i in range(1, self.dof + 1):  # parents come first
+            fwd_done[i] = fwd_done[parents[i - 1]] + cost(self.forward[i - 1].ops)
+        bwd_done = list(fwd_done)
+        for i in range(self.dof, 0, -1):  # children come first
+            bwd_done[i] += cost(self.backward[i - 1].ops)
+            p = parents[i - 1]
+            if p:
+                bwd_done[p] = max(bwd_done[p], bwd_done[i])
+        return max(bwd_done[i] for i in range(1, self.dof + 1) if parents[i - 1] == 0)
+
     @cached_property
     def sweep_order(self) -> tuple[Quantity, ...]:
         """Every quantity once, in the order the steps compute them (a topological order)."""
@@ -204,9 +221,26 @@ def recursive_scheme_of(program: Program, control_law: bool = False, forward_roo
                     out.add(w)
         return out
 
-    # What each node needs from nodes before it (carried by the forward messages, relayed along
-    # the chain) and after it (the backward messages). A forward step cannot use what a later node
-    # computes, nor anything a backward step of an earlier node computes (it runs later).
+    # The controllers form the model's tree (a chain: K_{i-1} - K_i - K_{i+1}). What each node needs
+    # from its ancestors is carried down the edges by forward messages (relayed), what it needs
+    # from its descendants comes up by backward messages. A forward step cannot use what a
+    # descendant computes, nor anything an ancestor's backward step computes (it runs later); no
+    # step may need a node on another branch.
+    parents = program.parents
+    below = [set() for _ in range(dof + 1)]  # below[i]: the subtree of K_i (K_i included)
+    for i in range(dof, 0, -1):
+        below[i].add(i)
+        below[parents[i - 1]] |= below[i]
+
+    def ancestor(j: int, i: int) -> bool:
+        return j != i and i in below[j]
+
+    def via(i: int, j: int) -> int:
+        """The neighbour of K_i on the way to K_j."""
+        if ancestor(j, i):
+            return parents[i - 1]
+        return next(c for c in range(i + 1, dof + 1) if parents[c - 1] == i and j in below[c])
+
     from_before: list[set] = [set() for _ in range(dof + 2)]
     from_after: list[set] = [set() for _ in range(dof + 2)]
     for k in range(dof):
@@ -216,37 +250,42 @@ def recursive_scheme_of(program: Program, control_law: bool = False, forward_roo
                 j, kind = origin.get(w, (None, None))
                 if j is None:
                     raise OpcountError(f"{phase} step of K{i} needs {w}, which no controller has")
-                if not relay and (abs(j - i) > 1 or (phase == "backward" and j < i)):
+                if j != i and not ancestor(j, i) and not ancestor(i, j):
+                    raise OpcountError(f"{phase} step of K{i} needs {w} from K{j}, on another branch of the tree")
+                if not relay and j != i and (via(i, j) != j or (phase == "backward" and ancestor(j, i))):
                     raise OpcountError(f"{phase} step of K{i} needs {w} from K{j}, not all held by its "
-                                       f"neighbour K{i - 1 if j < i else i + 1}")
-                if j < i:
+                                       f"neighbour K{via(i, j)}")
+                if ancestor(j, i):
                     if kind == "backward":
                         raise OpcountError(f"{phase} step of K{i} needs {w} from K{j}'s backward step")
                     from_before[i].add(w)
-                elif j > i:
+                elif j != i:
                     if phase == "forward":
                         raise OpcountError(f"forward step of K{i} needs {w} from K{j}, a later controller")
                     from_after[i].add(w)
-    # Message i-1 -> i: what K_i or any later node needs from nodes before i.
-    fwd_msg = [()] * (dof + 2)
-    carried: set = set()
-    for i in range(dof, 1, -1):
-        carried = {w for w in carried | from_before[i] if origin[w][0] < i}
-        fwd_msg[i] = tuple(sorted(carried, key=signals.state_order))
-    bwd_msg = [()] * (dof + 2)  # message i+1 -> i
-    carried = set()
-    for i in range(1, dof):
-        carried = {w for w in carried | from_after[i] if origin[w][0] > i}
-        bwd_msg[i] = tuple(sorted(carried, key=signals.state_order))
-    fwd_recv = [fwd_msg[i] for i in range(1, dof + 1)]
-    bwd_recv = [bwd_msg[i] for i in range(1, dof + 1)]
+    # Down the edge parent(i) -> i: what K_i's subtree needs from outside it. Up the edge
+    # i -> parent(i): what the rest needs from K_i's subtree.
+    down, up = {}, {}
+    for i in range(1, dof + 1):
+        if parents[i - 1] == 0:
+            continue
+        inside = below[i]
+        wanted = set().union(*(from_before[k] for k in inside))
+        down[i] = tuple(sorted((w for w in wanted if origin[w][0] not in inside), key=signals.state_order))
+        wanted = set().union(*(from_after[k] for k in range(1, dof + 1) if k not in inside))
+        up[i] = tuple(sorted((w for w in wanted if origin[w][0] in inside), key=signals.state_order))
 
+    def joined(messages) -> tuple:
+        out = list(dict.fromkeys(w for m in messages for w in m))
+        return tuple(sorted(out, key=signals.state_order)) if len(messages) > 1 else tuple(out)
+
+    children = [[c for c in range(1, dof + 1) if parents[c - 1] == i] for i in range(dof + 1)]
     forward = tuple(
-        Step(i, "forward", tuple(forward_q[i - 1]), fwd_recv[i - 1], fwd_recv[i] if i < dof else ())
+        Step(i, "forward", tuple(forward_q[i - 1]), down.get(i, ()), joined([down[c] for c in children[i]]))
         for i in range(1, dof + 1)
     )
     backward = tuple(
-        Step(i, "backward", tuple(backward_q[i - 1]), bwd_recv[i - 1], bwd_recv[i - 2] if i > 1 else ())
+        Step(i, "backward", tuple(backward_q[i - 1]), joined([up[c] for c in children[i]]), up.get(i, ()))
         for i in range(1, dof + 1)
     )
     return RecursiveScheme(dof, control_law, program, forward, backward)
@@ -401,14 +440,21 @@ def run_scheme(scheme: RecursiveScheme, values: dict, blocks=None) -> np.ndarray
     program = scheme.program
     blocks = scheme.blocks if blocks is None else blocks
     memories, store = node_memories(program, signals_of(program), values)
+    parents = program.parents
     for step in scheme.steps:
         k = step.controller - 1
         if step.receives:
-            src = k - 1 if step.phase == "forward" else k + 1
-            try:
-                message = {s.name: memories[src][s.name] for s in step.receives}
-            except KeyError as exc:  # the sender does not have what it should send
-                raise OpcountError(f"K{src + 1} cannot send {exc.args[0]} to {step.name}") from None
-            store(memories[k], message)
+            # Forward: from the parent; backward: from each child, what that child sends.
+            if step.phase == "forward":
+                senders = [(parents[k] - 1, step.receives)]
+            else:
+                senders = [(c, [s for s in step.receives if s in set(scheme.backward[c].sends)])
+                           for c in range(k + 1, scheme.dof) if parents[c] == k + 1]
+            for src, wanted in senders:
+                try:
+                    message = {s.name: memories[src][s.name] for s in wanted}
+                except KeyError as exc:  # the sender does not have what it should send
+                    raise OpcountError(f"K{src + 1} cannot send {exc.args[0]} to {step.name}") from None
+                store(memories[k], message)
         blocks[step.name](memories[k])
     return np.array([memories[i][tau.name] for i, tau in enumerate(program.outputs)])

@@ -59,7 +59,7 @@ def specialize(program: Program, values: Mapping[sp.Symbol, sp.Expr], suffix: st
     keep = {q.symbol for q in pruned.ancestors(outs)}
     quantities = tuple(q for q in kept if q.symbol in keep)
     inputs = tuple(s for s in program.inputs if s not in values)
-    return Program(program.dof, program.variant, inputs, quantities, outs, program.trig_inputs)
+    return Program(program.dof, program.variant, inputs, quantities, outs, program.trig_inputs, program.parents)
 
 
 def bias_program(program: Program) -> Program:
@@ -98,4 +98,4 @@ def mass_matrix_program(chain: Chain, *, numeric_inertia: bool = False, symbolic
                 quantities.append(qty)
         outputs += col.outputs
     inputs = tuple(s for s in base.inputs if s not in rest and s not in S.qdd)
-    return Program(n, base.variant, inputs, tuple(quantities), tuple(outputs), base.trig_inputs)
+    return Program(n, base.variant, inputs, tuple(quantities), tuple(outputs), base.trig_inputs, base.parents)

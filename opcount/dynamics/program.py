@@ -61,6 +61,11 @@ class Program:
         Topologically ordered: every operand is an input or an earlier quantity.
     outputs : tuple of Symbol
         ``outputs[i-1]`` is tau_i.
+    trig_inputs : frozenset of Symbol
+        The sines and cosines among the inputs.
+    parents : tuple of int, optional
+        The link each link hangs from (1-based, 0 the base), as the model's tree: the topology
+        a split of the program follows. Default the serial chain ``(0, 1, ..., dof-1)``.
     """
 
     dof: int
@@ -69,6 +74,11 @@ class Program:
     quantities: tuple[Quantity, ...]
     outputs: tuple[sp.Symbol, ...]
     trig_inputs: frozenset = field(default_factory=frozenset)
+    parents: tuple[int, ...] | None = None
+
+    def __post_init__(self) -> None:
+        if self.parents is None:
+            object.__setattr__(self, "parents", tuple(range(self.dof)))
 
     @cached_property
     def by_symbol(self) -> Mapping[sp.Symbol, Quantity]:

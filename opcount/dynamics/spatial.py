@@ -370,6 +370,7 @@ def derive_chain(
         quantities=quantities,
         outputs=tuple(taus),
         trig_inputs=frozenset(trig),
+        parents=chain.parents,
     )
     return ChainDerivation(program, num.worst, frozenset(signs), tuple(params))
 

@@ -22,36 +22,11 @@ from ..errors import InvalidInputError, shown
 from .chain import STANDARD_GRAVITY_VECTOR, Chain, Joint
 from .urdf import _MOVING, _body, _make_joint, _moved, _origin, _read_robot
 
-__all__ = ["tree_from_urdf"]
+__all__ = ["tree_from_urdf", "robot_from_urdf"]
 
 
-def tree_from_urdf(
-    path: str | os.PathLike, base: str | None = None, tips: Sequence[str] | str | None = None, *,
-    friction: bool = True, gravity=STANDARD_GRAVITY_VECTOR, off_tree: str = "lock",
-) -> Chain:
-    """Read the kinematic tree below `base` (default: the root link) of a URDF file.
-
-    Parameters
-    ----------
-    path : path-like
-    base : str, optional
-        The fixed link the tree hangs from.
-    tips : str or sequence of str, optional
-        Keep only the movable joints on the paths from `base` to these links; default every
-        movable joint below `base`.
-    friction : bool
-        Read ``<dynamics damping friction>`` as viscous and Coulomb friction.
-    gravity : 3 floats
-        Gravitational acceleration in the root link's (the world's) frame.
-    off_tree : {"lock", "drop"}
-        What becomes of links beyond a movable joint that is not kept.
-
-    Returns
-    -------
-    Chain
-        One `Joint` per kept movable joint, named as in the file, with its parent in
-        ``Chain.parents``; `Chain.notes` says what was merged, locked or assumed.
-    """
+def _tree(path, base, tips, *, friction=True, gravity=STANDARD_GRAVITY_VECTOR, off_tree="lock"):
+    """The tree (see `tree_from_urdf`, same arguments) and the child link of its last joint."""
     if not isinstance(path, (str, os.PathLike)) or not str(path).strip():
         raise InvalidInputError(f"URDF file: no file name given ({path!r})")
     if off_tree not in ("lock", "drop"):
@@ -139,7 +114,7 @@ def tree_from_urdf(
                     coulomb = float(j.dynamics.friction or 0.0)
                 axis = np.array([1.0, 0.0, 0.0]) if j.axis is None else np.asarray(j.axis, dtype=float)
                 joint = dict(name=j.name, kind=_MOVING[j.type], axis=axis, rotation=r_j, translation=p_j,
-                             viscous=damping, coulomb=coulomb)
+                             viscous=damping, coulomb=coulomb, child=j.child)
                 pending.append((j.child, carrier, np.eye(3), np.zeros(3), joint))
             elif j.type == "fixed" or off_tree == "lock":
                 notes.append(f"fixed joint {j.name} merged" if j.type == "fixed" else
@@ -153,5 +128,53 @@ def tree_from_urdf(
     # Depth-first order numbers the joints so that every parent comes first.
     joints: list[Joint] = [_make_joint({**spec, "body": bodies[k]}) for k, spec in enumerate(specs, start=1)]
     name = getattr(robot, "name", None) or path.stem
-    return Chain(tuple(joints), gravity=tuple(float(x) for x in g_base), name=str(name), notes=tuple(notes),
+    tree = Chain(tuple(joints), gravity=tuple(float(x) for x in g_base), name=str(name), notes=tuple(notes),
                  parents=tuple(parents))
+    return tree, specs[-1]["child"]
+
+
+def tree_from_urdf(
+    path: str | os.PathLike, base: str | None = None, tips: Sequence[str] | str | None = None, *,
+    friction: bool = True, gravity=STANDARD_GRAVITY_VECTOR, off_tree: str = "lock",
+) -> Chain:
+    """Read the kinematic tree below `base` (default: the root link) of a URDF file.
+
+    Parameters
+    ----------
+    path : path-like
+    base : str, optional
+        The fixed link the tree hangs from.
+    tips : str or sequence of str, optional
+        Keep only the movable joints on the paths from `base` to these links; default every
+        movable joint below `base`.
+    friction : bool
+        Read ``<dynamics damping friction>`` as viscous and Coulomb friction.
+    gravity : 3 floats
+        Gravitational acceleration in the root link's (the world's) frame.
+    off_tree : {"lock", "drop"}
+        What becomes of links beyond a movable joint that is not kept.
+
+    Returns
+    -------
+    Chain
+        One `Joint` per kept movable joint, named as in the file, with its parent in
+        ``Chain.parents``; `Chain.notes` says what was merged, locked or assumed.
+    """
+    return _tree(path, base, tips, friction=friction, gravity=gravity, off_tree=off_tree)[0]
+
+
+def robot_from_urdf(path: str | os.PathLike, base: str | None = None, tips: Sequence[str] = (), *,
+                    friction: bool = True) -> Chain:
+    """What ``--urdf FILE [--base L] [--tip L ...]`` names: with one tip the serial chain to it
+    (`chain_from_urdf`); otherwise the tree to the tips, or the whole tree below the base. A tree
+    that turns out serial (every leaf hangs off the last movable joint by fixed joints, as a
+    hand's fingers) is read as the chain to that joint's link, exactly as ``--tip`` would."""
+    from .urdf import chain_from_urdf
+
+    tips = tuple(tips)
+    if len(tips) == 1:
+        return chain_from_urdf(path, base=base, tip=tips[0], friction=friction)
+    tree, last = _tree(path, base, tips or None, friction=friction)
+    if tree.serial:
+        return chain_from_urdf(path, base=base, tip=last, friction=friction)
+    return tree
