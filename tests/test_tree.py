@@ -251,3 +251,16 @@ def test_analyze_takes_a_whole_tree_and_compare_refuses_it_in_one_line(run):
     assert res.exit_code == 2
     lines = [ln for ln in res.stderr.splitlines() if not ln.startswith("note:")]
     assert len(lines) == 1 and "kinematic tree" in lines[0]
+
+
+def test_a_chain_with_a_rotated_base_link_equals_pinocchio_with_the_upstream_joints_at_zero():
+    # The audit's case: Baxter's left arm from its lower shoulder was 26 N m off with gravity
+    # applied in the shoulder's own frame.
+    from opcount.dynamics.spatial import chain_inverse_dynamics
+    from opcount.model.urdf import chain_from_urdf
+
+    path = robot_file("baxter_description/urdf/baxter.urdf")
+    chain = chain_from_urdf(path, base="left_lower_shoulder", tip="left_gripper", friction=False)
+    model = _file_model(path, chain)
+    q, qd, qdd = _states(chain.dof, 4)
+    assert _relative(chain_inverse_dynamics(chain, q, qd, qdd), _pin_tau(model, chain, q, qd, qdd)) < 1e-9

@@ -157,6 +157,8 @@ def chain_from_urdf(
     friction : bool
         Read ``<dynamics damping friction>`` as viscous and Coulomb friction.
     gravity : 3 floats
+        Gravitational acceleration in the root link's (the world's) frame; the chain gets it in
+        its base link's frame, with the joints between the root and the base at 0.
     off_chain : {"lock", "drop"}
         What becomes of links beyond a movable joint that is not on the chain: locked at
         q = 0 and carried by the chain link they hang from (their mass is there), or left out.
@@ -273,7 +275,22 @@ def chain_from_urdf(
         raise InvalidInputError(f"URDF file {path}: no movable joint between {base} and {tip}")
     joints.append(_make_joint(spec))
     name = getattr(robot, "name", None) or path.stem
-    return Chain(tuple(joints), gravity=tuple(gravity), name=str(name), notes=tuple(notes))
+    return Chain(tuple(joints), gravity=_gravity_at(base, parent_joint, gravity), name=str(name),
+                 notes=tuple(notes))
+
+
+def _gravity_at(base: str, parent_joint: dict, gravity) -> tuple[float, ...]:
+    """`gravity`, given in the root link's (the world's) frame, in the frame of `base` with every
+    joint between the root and the base at 0 (a base inside the robot may be rotated)."""
+    rotation = np.eye(3)
+    link = base
+    while link in parent_joint:
+        rotation = _origin(parent_joint[link].origin)[0] @ rotation
+        link = parent_joint[link].parent
+    g = np.asarray(gravity, dtype=float)
+    if np.array_equal(rotation, np.eye(3)):
+        return tuple(g.tolist())  # the root itself, or an unrotated base: as given, bit for bit
+    return tuple((rotation.T @ g).tolist())
 
 
 def _make_joint(spec: dict) -> Joint:

@@ -20,7 +20,7 @@ import numpy as np
 
 from ..errors import InvalidInputError, shown
 from .chain import STANDARD_GRAVITY_VECTOR, Chain, Joint
-from .urdf import _MOVING, _body, _make_joint, _moved, _origin, _read_robot
+from .urdf import _MOVING, _body, _gravity_at, _make_joint, _moved, _origin, _read_robot
 
 __all__ = ["tree_from_urdf", "robot_from_urdf"]
 
@@ -51,19 +51,10 @@ def _tree(path, base, tips, *, friction=True, gravity=STANDARD_GRAVITY_VECTOR, o
         raise InvalidInputError(f"URDF file {path}: {len(roots)} root links {sorted(roots)[:4]}; "
                                 "a URDF tree has exactly one" if roots else f"URDF file {path}: no root link "
                                 "(the joints form a cycle)")
-    root = roots[0]
     if base is None:
-        base = root
+        base = roots[0]
     elif base not in links:
         raise InvalidInputError(f"URDF file {path}: unknown base link {shown(base)}")
-
-    # The base's pose in the root frame with the joints between at 0, for gravity.
-    r_base = np.eye(3)
-    link = base
-    while link != root:
-        r_base = _origin(parent_joint[link].origin)[0] @ r_base
-        link = parent_joint[link].parent
-    g_base = r_base.T @ np.asarray(gravity, dtype=float)
 
     wanted: set[str] | None = None
     if tips is not None:
@@ -128,7 +119,7 @@ def _tree(path, base, tips, *, friction=True, gravity=STANDARD_GRAVITY_VECTOR, o
     # Depth-first order numbers the joints so that every parent comes first.
     joints: list[Joint] = [_make_joint({**spec, "body": bodies[k]}) for k, spec in enumerate(specs, start=1)]
     name = getattr(robot, "name", None) or path.stem
-    tree = Chain(tuple(joints), gravity=tuple(float(x) for x in g_base), name=str(name), notes=tuple(notes),
+    tree = Chain(tuple(joints), gravity=_gravity_at(base, parent_joint, gravity), name=str(name), notes=tuple(notes),
                  parents=tuple(parents))
     return tree, specs[-1]["child"]
 
