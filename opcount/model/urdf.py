@@ -20,22 +20,21 @@ from __future__ import annotations
 
 import importlib
 import importlib.util
-import math
 import os
 import sys
 import types
 from pathlib import Path
 
 import numpy as np
-from lxml import etree
 
 from ..errors import InvalidInputError, shown
 from .chain import STANDARD_GRAVITY_VECTOR, Chain, Joint
+from .limits import MAX_CHAIN_JOINTS, floating_point_refused
+from .urdftree import check_urdf_tree, read_urdf_tree
 
 __all__ = ["chain_from_urdf"]
 
 _MOVING = {"revolute": "R", "continuous": "R", "prismatic": "P"}
-_MAX_BYTES = 16 << 20
 
 
 def _yourdfpy():
@@ -76,25 +75,13 @@ def _yourdfpy():
 
 
 def _read_robot(path: Path):
+    """The yourdfpy robot of the URDF file `path` and its checked tree (`opcount.model.urdftree`)."""
+    root = read_urdf_tree(path)
+    tree = check_urdf_tree(path, root)
     yourdfpy = _yourdfpy()
-
-    if not path.is_file():
-        raise InvalidInputError(f"URDF file not found: {path}")
-    if path.stat().st_size > _MAX_BYTES:
-        raise InvalidInputError(f"URDF file {path} is larger than {_MAX_BYTES} bytes")
-    # Strict parse (yourdfpy's own loader silently recovers broken XML); no entities, no network.
-    parser = etree.XMLParser(remove_comments=True, resolve_entities=False, no_network=True, huge_tree=False)
-    try:
-        root = etree.parse(str(path), parser=parser).getroot()
-    except etree.XMLSyntaxError as exc:
-        raise InvalidInputError(f"URDF file {path} is not well-formed XML: {exc}") from None
-    except OSError as exc:
-        raise InvalidInputError(f"cannot read URDF file {path}: {exc}") from None
-    if root.tag != "robot":
-        raise InvalidInputError(f"URDF file {path}: root element is <{root.tag}>, not <robot>")
     try:
         # The element parser alone: building a yourdfpy.URDF would resolve mesh files.
-        return yourdfpy.URDF._parse_robot(xml_element=root)
+        return yourdfpy.URDF._parse_robot(xml_element=root), tree
     except Exception as exc:  # noqa: BLE001 - any parse failure of a user file is one line
         raise InvalidInputError(f"URDF file {path}: cannot parse: {type(exc).__name__}: {exc}") from None
 
@@ -109,15 +96,12 @@ def _origin(matrix) -> tuple[np.ndarray, np.ndarray]:
 def _body(link, notes: list[str]) -> np.ndarray:
     """The link's 10 parameters (m, h, I_o as a 3x3 in slots) in its own frame, as (m, h[3], Io[9])."""
     inertial = link.inertial
-    if inertial is None or inertial.mass is None:
+    if inertial is None:
         notes.append(f"link {link.name} has no <inertial>: taken as massless")
         return np.zeros(13)
+    # urdftree checked that <mass> and all of <inertia> are there, finite, mass >= 0.
     r, c = _origin(inertial.origin)
-    m = float(inertial.mass)
-    if not (math.isfinite(m) and m >= 0):
-        raise InvalidInputError(f"link {link.name}: mass must be a finite non-negative number, got {inertial.mass!r}")
-    i_c = np.zeros((3, 3)) if inertial.inertia is None else np.asarray(inertial.inertia, dtype=float)
-    return _pack(m, c, r @ i_c @ r.T)
+    return _pack(float(inertial.mass), c, r @ np.asarray(inertial.inertia, dtype=float) @ r.T)
 
 
 def _pack(m: float, c: np.ndarray, i_c: np.ndarray) -> np.ndarray:
@@ -172,28 +156,19 @@ def chain_from_urdf(
     if off_chain not in ("lock", "drop"):
         raise InvalidInputError(f"off_chain must be 'lock' or 'drop', got {shown(off_chain)}")
     path = Path(path)
-    robot = _read_robot(path)
+    robot, tree = _read_robot(path)
+    # The tree is checked (one root, one parent per link, no cycle): every walk below ends.
     links = {link.name: link for link in robot.links}
-    if not links:
-        raise InvalidInputError(f"URDF file {path}: no links")
     children: dict[str, list] = {name: [] for name in links}
     parent_joint: dict[str, object] = {}
     for j in robot.joints:
-        for end in (j.parent, j.child):
-            if end not in links:
-                raise InvalidInputError(f"URDF file {path}: joint {j.name} names unknown link {shown(end)}")
-        if j.child in parent_joint:
-            raise InvalidInputError(f"URDF file {path}: link {j.child} has two parent joints")
         parent_joint[j.child] = j
         children[j.parent].append(j)
     names = sorted(links)
-    roots = [n for n in links if n not in parent_joint]
     if base is None:
-        if len(roots) != 1:
-            raise InvalidInputError(f"URDF file {path}: {len(roots)} root links {sorted(roots)}; pass base=")
-        base = roots[0]
+        base = tree.root
     elif base not in links:
-        raise InvalidInputError(f"URDF file {path}: unknown base link {shown(base)}; links are {names}")
+        raise InvalidInputError(f"URDF file {path}: unknown base link {shown(base)}; links are {_few(names)}")
     if tip is None:
         leaves, stack = [], [base]
         while stack:
@@ -203,10 +178,10 @@ def chain_from_urdf(
                 leaves.append(name)
             stack.extend(kids)
         if len(leaves) != 1:
-            raise InvalidInputError(f"URDF file {path}: several leaf links {sorted(leaves)}; pass tip=")
+            raise InvalidInputError(f"URDF file {path}: several leaf links {_few(sorted(leaves))}; pass tip=")
         tip = leaves[0]
     elif tip not in links:
-        raise InvalidInputError(f"URDF file {path}: unknown tip link {shown(tip)}; links are {names}")
+        raise InvalidInputError(f"URDF file {path}: unknown tip link {shown(tip)}; links are {_few(names)}")
 
     path_joints = []
     link = tip
@@ -217,6 +192,10 @@ def chain_from_urdf(
         path_joints.append(j)
         link = j.parent
     path_joints.reverse()
+    moving = sum(j.type in _MOVING for j in path_joints)
+    if moving > MAX_CHAIN_JOINTS:
+        raise InvalidInputError(f"URDF file {path}: {moving} movable joints from {shown(base, 60)} to "
+                                f"{shown(tip, 60)} (at most {MAX_CHAIN_JOINTS})")
     for j in path_joints:
         if j.type not in _MOVING and j.type != "fixed":
             raise InvalidInputError(f"URDF file {path}: joint {j.name} is {j.type}; only revolute, continuous, "
@@ -231,23 +210,49 @@ def chain_from_urdf(
 
     def rigid_body(name: str, carrier: str | None = None) -> np.ndarray:
         """Link `name` plus everything fixed or locked to it off the chain, in its frame;
-        `carrier`: the chain link all of it rides on (`name` itself when on the chain)."""
-        carrier = carrier or name
-        body = _body(links[name], notes) if name != base else np.zeros(13)
-        for j in children[name]:
-            if j.child in on_chain:
-                continue
-            if j.type == "fixed" or off_chain == "lock":
-                if j.type != "fixed":  # noted before what it carries: base to tip
-                    notes.append(f"joint {j.name} ({j.type}) is off the chain: locked at 0, link {j.child} "
-                                 f"and beyond carried by link {carrier}")
-                # A locked joint at q = 0 is its <origin> alone, as a fixed joint is.
-                r, p = _origin(j.origin)
-                body = body + _moved(rigid_body(j.child, carrier), r, p)
-            else:
-                notes.append(f"joint {j.name} ({j.type}) is off the chain: link {j.child} and beyond dropped")
-        return body
+        `carrier`: the chain link all of it rides on (`name` itself when on the chain).
 
+        A walk, not a recursion (a sub-tree may be as deep as the file has joints): links in
+        depth-first order, each noted as it is reached (base to tip), then bodies summed from
+        the leaves up, each link's children in file order."""
+        carrier = carrier or name
+        own, kept, order = {}, {}, []
+        stack = [(None, name)]
+        while stack:
+            j, link = stack.pop()
+            if j is not None and j.type != "fixed":
+                if off_chain == "drop":
+                    notes.append(f"joint {j.name} ({j.type}) is off the chain: link {link} and beyond dropped")
+                    continue
+                notes.append(f"joint {j.name} ({j.type}) is off the chain: locked at 0, link {link} "
+                             f"and beyond carried by link {carrier}")
+            order.append(link)
+            own[link] = _body(links[link], notes) if link != base else np.zeros(13)
+            off = [k for k in children[link] if k.child not in on_chain]
+            kept[link] = [k for k in off if k.type == "fixed" or off_chain == "lock"]
+            stack.extend((k, k.child) for k in reversed(off))
+        body: dict[str, np.ndarray] = {}
+        for link in reversed(order):
+            total = own[link]
+            for k in kept[link]:
+                # A locked joint at q = 0 is its <origin> alone, as a fixed joint is.
+                r, p = _origin(k.origin)
+                total = total + _moved(body[k.child], r, p)
+            body[link] = total
+        return body[name]
+
+    with floating_point_refused(f"URDF file {path}"):
+        joints = _assemble(path, path_joints, rigid_body, notes, friction, base, tip)
+        name = getattr(robot, "name", None) or path.stem
+        try:
+            return Chain(tuple(joints), gravity=tuple(gravity), name=str(name), notes=tuple(notes))
+        except InvalidInputError as exc:
+            raise InvalidInputError(f"URDF file {path}: {exc}") from None
+
+
+def _assemble(path: Path, path_joints: list, rigid_body, notes: list[str], friction: bool, base: str,
+              tip: str) -> list[Joint]:
+    """The chain's joints: fixed joints merged into the next movable one, bodies from `rigid_body`."""
     joints: list[Joint] = []
     acc_r, acc_p = np.eye(3), np.zeros(3)  # current link frame in the last moving frame
     spec = None  # the joint being assembled: its placement, kind, axis, friction and body
@@ -260,7 +265,7 @@ def chain_from_urdf(
             notes.append(f"fixed joint {j.name} merged")
             continue
         if spec is not None:
-            joints.append(_make_joint(spec))
+            joints.append(_make_joint(path, spec))
         damping = coulomb = 0.0
         if friction and j.dynamics is not None:
             damping = float(j.dynamics.damping or 0.0)
@@ -271,13 +276,20 @@ def chain_from_urdf(
         acc_r, acc_p = np.eye(3), np.zeros(3)
     if spec is None:
         raise InvalidInputError(f"URDF file {path}: no movable joint between {base} and {tip}")
-    joints.append(_make_joint(spec))
-    name = getattr(robot, "name", None) or path.stem
-    return Chain(tuple(joints), gravity=tuple(gravity), name=str(name), notes=tuple(notes))
+    joints.append(_make_joint(path, spec))
+    return joints
 
 
-def _make_joint(spec: dict) -> Joint:
+def _make_joint(path: Path, spec: dict) -> Joint:
     m, c, i_c = _unpack(spec["body"])
-    return Joint(spec["name"], spec["kind"], axis=spec["axis"], rotation=spec["rotation"],
-                 translation=spec["translation"], mass=m, com=c, inertia=i_c,
-                 viscous=spec["viscous"], coulomb=spec["coulomb"])
+    try:
+        return Joint(spec["name"], spec["kind"], axis=spec["axis"], rotation=spec["rotation"],
+                     translation=spec["translation"], mass=m, com=c, inertia=i_c,
+                     viscous=spec["viscous"], coulomb=spec["coulomb"])
+    except InvalidInputError as exc:
+        raise InvalidInputError(f"URDF file {path}: {exc}") from None
+
+
+def _few(names: list[str], most: int = 12) -> str:
+    """A list of link names for a message: the first `most`, then how many more."""
+    return str(names) if len(names) <= most else f"{names[:most]} and {len(names) - most} more"
