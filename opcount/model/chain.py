@@ -22,6 +22,7 @@ import numpy as np
 
 from ..errors import InvalidInputError, shown
 from .arm import PlanarArm
+from .limits import MAX_MAGNITUDE
 from .numbers import finite_floats
 
 __all__ = [
@@ -46,7 +47,8 @@ _INERTIA_TOL = 1e-9
 
 
 def _floats(what: str, value, shape: tuple[int, ...], *rules) -> np.ndarray:
-    """`value` as a finite float array of `shape`; `rules` as in `finite_floats`, per entry."""
+    """`value` as a finite float array of `shape`, each entry at most `MAX_MAGNITUDE` in magnitude
+    (so that no product of a derivation overflows); `rules` as in `finite_floats`, per entry."""
     try:
         arr = np.asarray(value, dtype=float)
     except (TypeError, ValueError, OverflowError):
@@ -54,8 +56,14 @@ def _floats(what: str, value, shape: tuple[int, ...], *rules) -> np.ndarray:
     if arr.shape != shape:
         raise InvalidInputError(f"{what} must have shape {shape}, got {arr.shape}")
     finite_floats(arr.ravel().tolist(), lambda k, v: f"{what}: entry {k} is not a number: {shown(v)}",
-                  lambda k, v: f"{what} has a NaN or infinite entry: {shown(arr.tolist())}", *rules)
+                  lambda k, v: f"{what} has a NaN or infinite entry: {shown(arr.tolist())}", _bounded(what), *rules)
     return arr
+
+
+def _bounded(what: str):
+    """A `finite_floats` rule: the value is at most MAX_MAGNITUDE in magnitude."""
+    return (lambda x: abs(x) <= MAX_MAGNITUDE,
+            lambda k, v, x: f"{what}: {x!r} is beyond the limit of {MAX_MAGNITUDE:g} in magnitude")
 
 
 def _at_least_zero(what: str):

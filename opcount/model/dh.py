@@ -37,6 +37,7 @@ import numpy as np
 
 from ..errors import InvalidInputError, shown
 from .chain import STANDARD_GRAVITY_VECTOR, Chain, Joint, rot_x, rot_z
+from .limits import MAX_CHAIN_JOINTS, check_magnitude, check_name, floating_point_refused
 from .tomlfile import read_toml
 
 __all__ = ["CONVENTIONS", "chain_from_dh", "load_dh_toml"]
@@ -44,16 +45,18 @@ __all__ = ["CONVENTIONS", "chain_from_dh", "load_dh_toml"]
 CONVENTIONS = ("standard", "modified")
 _REQUIRED = ("type", "alpha", "a", "d", "theta")
 _OPTIONAL = ("mass", "com", "inertia", "viscous", "coulomb", "armature", "name")
-_MAX_BYTES = 1 << 20
 
 
 def _number(where: str, key: str, value) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
         raise InvalidInputError(f"{where}: '{key}' must be a number, got {shown(value)}")
-    x = float(value)
+    try:
+        x = float(value)
+    except OverflowError:  # an int beyond float range
+        x = math.inf
     if not math.isfinite(x):
-        raise InvalidInputError(f"{where}: '{key}' must be finite, got {value!r}")
-    return x
+        raise InvalidInputError(f"{where}: '{key}' must be finite, got {shown(value)}")
+    return check_magnitude(f"{where}: '{key}'", x)
 
 
 def _inertia(where: str, value) -> np.ndarray:
@@ -91,7 +94,10 @@ def chain_from_dh(
         raise InvalidInputError(f"unknown DH convention {shown(convention)}; choose from {CONVENTIONS}")
     if isinstance(rows, (str, bytes, Mapping)) or not isinstance(rows, Sequence) or not rows:
         raise InvalidInputError("DH table must be a non-empty list of rows")
-    parsed, notes = [], []
+    if len(rows) > MAX_CHAIN_JOINTS:  # up front: each row becomes a joint of every derivation
+        raise InvalidInputError(f"DH table has {len(rows)} rows (at most {MAX_CHAIN_JOINTS} joints)")
+    name = check_name("DH chain", name)
+    parsed, notes, rows_named = [], [], {}
     for k, row in enumerate(rows, start=1):
         where = f"DH row {k}"
         if not isinstance(row, Mapping):
@@ -106,7 +112,10 @@ def chain_from_dh(
             raise InvalidInputError(f"{where}: 'type' must be 'R' or 'P', got {shown(row['type'])}")
         p = {key: _number(where, key, row[key]) for key in ("alpha", "a", "d", "theta")}
         p["type"] = row["type"]
-        p["name"] = str(row.get("name", f"joint{k}"))
+        p["name"] = check_name(f"{where}: 'name'", row.get("name", f"joint{k}"))
+        if p["name"] in rows_named:
+            raise InvalidInputError(f"{where}: name {shown(p['name'], 60)} is also row {rows_named[p['name']]}'s")
+        rows_named[p["name"]] = k
         p["mass"] = _number(where, "mass", row.get("mass", 0.0))
         if "mass" not in row:
             notes.append(f"DH row {k} ({p['name']}) gives no mass: link {k} is massless")
@@ -119,6 +128,13 @@ def chain_from_dh(
             p[key] = _number(where, key, row.get(key, 0.0))
         parsed.append(p)
 
+    with floating_point_refused("DH table"):
+        joints = _joints(parsed, convention)
+        return Chain(tuple(joints), gravity=tuple(gravity), name=name, notes=tuple(notes))
+
+
+def _joints(parsed: list[dict], convention: str) -> list[Joint]:
+    """One `Joint` per checked row (module docstring: where each convention puts what)."""
     joints = []
     # Standard DH: the trailing transform of the previous row, carried into this placement.
     carry_r, carry_p = np.eye(3), np.zeros(3)
@@ -142,7 +158,7 @@ def chain_from_dh(
                 viscous=p["viscous"], coulomb=p["coulomb"], armature=p["armature"],
             )
         )
-    return Chain(tuple(joints), gravity=tuple(gravity), name=name, notes=tuple(notes))
+    return joints
 
 
 def load_dh_toml(path: str | os.PathLike) -> Chain:
@@ -172,7 +188,11 @@ def load_dh_toml(path: str | os.PathLike) -> Chain:
     if not isinstance(gravity, (list, tuple)) or len(gravity) != 3:
         raise InvalidInputError(f"DH file {path}: 'gravity' must be 3 numbers")
     gravity = [_number(f"DH file {path}", "gravity", g) for g in gravity]
-    return chain_from_dh(
-        data["joint"], convention=data.get("convention", "standard"), gravity=gravity,
-        name=str(data.get("name", path.stem)),
-    )
+    convention = data.get("convention", "standard")
+    if not isinstance(convention, str):
+        raise InvalidInputError(f"DH file {path}: 'convention' must be text, got {shown(convention)}")
+    name = check_name(f"DH file {path}: 'name'", data.get("name", path.stem))
+    try:
+        return chain_from_dh(data["joint"], convention=convention, gravity=gravity, name=name)
+    except InvalidInputError as exc:
+        raise InvalidInputError(f"DH file {path}: {exc}") from None

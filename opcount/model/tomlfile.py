@@ -52,9 +52,10 @@ def read_toml(path: str | os.PathLike, what: str) -> dict:
     try:
         if path.exists() and not path.is_dir() and not path.is_file():
             raise InvalidInputError(f"{what} {path} is not a regular file")
-        if path.is_file() and path.stat().st_size > MAX_TOML_BYTES:
+        with path.open("rb") as stream:  # read no more than the limit, whatever stat said before
+            raw = stream.read(MAX_TOML_BYTES + 1)
+        if len(raw) > MAX_TOML_BYTES:
             raise InvalidInputError(f"{what} {path} is larger than {MAX_TOML_BYTES} bytes")
-        raw = path.read_bytes()
         text = raw.decode("utf-8")
         if _nesting(text) > MAX_NESTING:
             raise InvalidInputError(f"{what} {path}: arrays nested too deeply (more than {MAX_NESTING} levels)")
