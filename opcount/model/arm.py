@@ -23,6 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InvalidInputError, shown
+from .limits import MAX_DOF
 from .numbers import finite_floats
 from .tomlfile import read_toml
 
@@ -37,9 +38,6 @@ __all__ = [
     "load_params",
 ]
 
-#: Largest DOF the tools accept. Counting is polynomial in N, so this is a guard
-#: against typos, not a performance limit.
-MAX_DOF = 200
 PAPER_MASSES = (10.0, 10.0, 10.0)
 PAPER_LENGTHS = (5.0, 6.0, 5.0)
 STANDARD_GRAVITY = 9.81

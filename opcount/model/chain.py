@@ -22,7 +22,7 @@ import numpy as np
 
 from ..errors import InvalidInputError, shown
 from .arm import PlanarArm
-from .limits import MAX_MAGNITUDE
+from .limits import MAX_MAGNITUDE, named
 from .numbers import finite_floats
 
 __all__ = [
@@ -127,23 +127,24 @@ class Joint:
 
     def __post_init__(self) -> None:
         name = str(self.name)
+        label = named(name)  # messages stay one line whatever the name holds
         if self.kind not in ("R", "P"):
-            raise InvalidInputError(f"joint {name}: kind must be 'R' or 'P', got {shown(self.kind)}")
-        axis = _floats(f"joint {name}: axis", self.axis, (3,))
+            raise InvalidInputError(f"joint {label}: kind must be 'R' or 'P', got {shown(self.kind)}")
+        axis = _floats(f"joint {label}: axis", self.axis, (3,))
         norm = float(np.linalg.norm(axis))
         if abs(norm - 1.0) > _AXIS_TOL:
-            raise InvalidInputError(f"joint {name}: axis must be a unit vector, got norm {norm:.9g}")
-        rot = _floats(f"joint {name}: rotation", self.rotation, (3, 3))
+            raise InvalidInputError(f"joint {label}: axis must be a unit vector, got norm {norm:.9g}")
+        rot = _floats(f"joint {label}: rotation", self.rotation, (3, 3))
         if not np.allclose(rot.T @ rot, np.eye(3), rtol=0, atol=_ROT_TOL) or np.linalg.det(rot) < 0:
-            raise InvalidInputError(f"joint {name}: rotation is not a proper orthonormal matrix")
-        trans = _floats(f"joint {name}: translation", self.translation, (3,))
-        mass = float(_floats(f"joint {name}: mass", self.mass, (), _at_least_zero(f"joint {name}: mass")))
-        com = _floats(f"joint {name}: centre of mass", self.com, (3,))
-        inertia = _floats(f"joint {name}: inertia", self.inertia, (3, 3))
-        check_inertia(f"joint {name}: inertia", inertia)
+            raise InvalidInputError(f"joint {label}: rotation is not a proper orthonormal matrix")
+        trans = _floats(f"joint {label}: translation", self.translation, (3,))
+        mass = float(_floats(f"joint {label}: mass", self.mass, (), _at_least_zero(f"joint {label}: mass")))
+        com = _floats(f"joint {label}: centre of mass", self.com, (3,))
+        inertia = _floats(f"joint {label}: inertia", self.inertia, (3, 3))
+        check_inertia(f"joint {label}: inertia", inertia)
         friction = {}
         for key in ("viscous", "coulomb", "armature"):
-            what = f"joint {name}: {key}"
+            what = f"joint {label}: {key}"
             friction[key] = float(_floats(what, getattr(self, key), (), _at_least_zero(what)))
         set_ = object.__setattr__
         set_(self, "name", name)

@@ -37,7 +37,7 @@ import numpy as np
 
 from ..errors import InvalidInputError, shown
 from .chain import STANDARD_GRAVITY_VECTOR, Chain, Joint, rot_x, rot_z
-from .limits import MAX_CHAIN_JOINTS, check_magnitude, check_name, floating_point_refused
+from .limits import MAX_CHAIN_JOINTS, check_magnitude, check_name, file_named, floating_point_refused, named
 from .tomlfile import read_toml
 
 __all__ = ["CONVENTIONS", "chain_from_dh", "load_dh_toml"]
@@ -114,11 +114,11 @@ def chain_from_dh(
         p["type"] = row["type"]
         p["name"] = check_name(f"{where}: 'name'", row.get("name", f"joint{k}"))
         if p["name"] in rows_named:
-            raise InvalidInputError(f"{where}: name {shown(p['name'], 60)} is also row {rows_named[p['name']]}'s")
+            raise InvalidInputError(f"{where}: name {named(p['name'])} is also row {rows_named[p['name']]}'s")
         rows_named[p["name"]] = k
         p["mass"] = _number(where, "mass", row.get("mass", 0.0))
         if "mass" not in row:
-            notes.append(f"DH row {k} ({p['name']}) gives no mass: link {k} is massless")
+            notes.append(f"DH row {k} ({named(p['name'])}) gives no mass: link {k} is massless")
         com = row.get("com", (0.0, 0.0, 0.0))
         if isinstance(com, (str, bytes)) or not isinstance(com, Sequence) or len(com) != 3:
             raise InvalidInputError(f"{where}: 'com' must be 3 numbers")
@@ -179,20 +179,21 @@ def load_dh_toml(path: str | os.PathLike) -> Chain:
     """
     data = read_toml(path, "DH file")
     path = Path(path)
+    file = file_named("DH file", path)
     unknown = sorted(set(data) - {"name", "convention", "gravity", "joint"})
     if unknown:
-        raise InvalidInputError(f"DH file {path}: unknown keys {unknown}")
+        raise InvalidInputError(f"{file}: unknown keys {unknown}")
     if "joint" not in data:
-        raise InvalidInputError(f"DH file {path}: no [[joint]] rows")
+        raise InvalidInputError(f"{file}: no [[joint]] rows")
     gravity = data.get("gravity", STANDARD_GRAVITY_VECTOR)
     if not isinstance(gravity, (list, tuple)) or len(gravity) != 3:
-        raise InvalidInputError(f"DH file {path}: 'gravity' must be 3 numbers")
-    gravity = [_number(f"DH file {path}", "gravity", g) for g in gravity]
+        raise InvalidInputError(f"{file}: 'gravity' must be 3 numbers")
+    gravity = [_number(f"{file}", "gravity", g) for g in gravity]
     convention = data.get("convention", "standard")
     if not isinstance(convention, str):
-        raise InvalidInputError(f"DH file {path}: 'convention' must be text, got {shown(convention)}")
-    name = check_name(f"DH file {path}: 'name'", data.get("name", path.stem))
+        raise InvalidInputError(f"{file}: 'convention' must be text, got {shown(convention)}")
+    name = check_name(f"{file}: 'name'", data.get("name", path.stem))
     try:
         return chain_from_dh(data["joint"], convention=convention, gravity=gravity, name=name)
     except InvalidInputError as exc:
-        raise InvalidInputError(f"DH file {path}: {exc}") from None
+        raise InvalidInputError(f"{file}: {exc}") from None

@@ -16,9 +16,9 @@ import warnings
 import numpy as np
 
 from ..errors import InvalidInputError, shown
-from .arm import MAX_DOF
 
 __all__ = [
+    "MAX_DOF",
     "MAX_CHAIN_JOINTS",
     "MAX_URDF_JOINTS",
     "MAX_URDF_BYTES",
@@ -28,9 +28,15 @@ __all__ = [
     "check_name",
     "check_magnitude",
     "floating_point_refused",
+    "named",
+    "file_named",
 ]
 
-#: Movable joints of one chain (a URDF's base-to-tip path, a DH table's rows): the DOF limit.
+#: Largest DOF the tools accept (`opcount.MAX_DOF`). Counting is polynomial in N, so this is a
+#: guard against typos, not a performance limit.
+MAX_DOF = 200
+#: Movable joints of one chain (a URDF's base-to-tip path, a DH table's rows): the DOF limit
+#: (a 200-joint DH chain is analysed in about 4 s; 5000 rows ran for more than 300 s).
 MAX_CHAIN_JOINTS = MAX_DOF
 #: <joint> elements in one URDF file, fixed ones included (links: one more).
 MAX_URDF_JOINTS = 1000
@@ -57,6 +63,20 @@ def check_name(what: str, name: object) -> str:
         raise InvalidInputError(f"{what}: name of {len(name)} characters {shown(name)} "
                                 f"(at most {MAX_NAME_LENGTH})")
     return name
+
+
+def named(name: str, limit: int = 80) -> str:
+    """`name` as a message or note shows it: bare when it is plain printable text (``panda_joint1``,
+    ``LFoot/FSR/CenterFront_sensor``), else quoted and escaped (`shown`), so that a newline, a
+    terminal escape or a bidi override in a name from a file never leaves the one line."""
+    if name and name.isprintable() and name == name.strip() and len(name) <= limit and "'" not in name:
+        return name
+    return shown(name, limit)
+
+
+def file_named(kind: str, path) -> str:
+    """How messages name a model file: ``URDF file robots/ur5.urdf`` (the path escaped as `named`)."""
+    return f"{kind} {named(str(path), 4096)}"
 
 
 def check_magnitude(what: str, x: float) -> float:

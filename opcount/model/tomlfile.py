@@ -8,6 +8,7 @@ import tomllib
 from pathlib import Path
 
 from ..errors import InvalidInputError
+from .limits import file_named
 
 __all__ = ["MAX_TOML_BYTES", "MAX_NESTING", "read_toml"]
 
@@ -49,26 +50,27 @@ def read_toml(path: str | os.PathLike, what: str) -> dict:
     if not isinstance(path, (str, os.PathLike)) or not str(path).strip():
         raise InvalidInputError(f"{what}: no file name given ({path!r})")
     path = Path(path)
+    file = file_named(what, path)
     try:
         if path.exists() and not path.is_dir() and not path.is_file():
-            raise InvalidInputError(f"{what} {path} is not a regular file")
+            raise InvalidInputError(f"{file} is not a regular file")
         with path.open("rb") as stream:  # read no more than the limit, whatever stat said before
             raw = stream.read(MAX_TOML_BYTES + 1)
         if len(raw) > MAX_TOML_BYTES:
-            raise InvalidInputError(f"{what} {path} is larger than {MAX_TOML_BYTES} bytes")
+            raise InvalidInputError(f"{file} is larger than {MAX_TOML_BYTES} bytes")
         text = raw.decode("utf-8")
         if _nesting(text) > MAX_NESTING:
-            raise InvalidInputError(f"{what} {path}: arrays nested too deeply (more than {MAX_NESTING} levels)")
+            raise InvalidInputError(f"{file}: arrays nested too deeply (more than {MAX_NESTING} levels)")
         return tomllib.loads(text)
     except FileNotFoundError:
-        raise InvalidInputError(f"{what} not found: {path}") from None
+        raise InvalidInputError(f"{file} not found") from None
     except IsADirectoryError:
-        raise InvalidInputError(f"{what} is a directory: {path}") from None
+        raise InvalidInputError(f"{file} is a directory") from None
     except RecursionError:
-        raise InvalidInputError(f"{what} {path}: arrays nested too deeply") from None
+        raise InvalidInputError(f"{file}: arrays nested too deeply") from None
     except tomllib.TOMLDecodeError as exc:
-        raise InvalidInputError(f"{what} {path} is not valid TOML: {exc}") from None
+        raise InvalidInputError(f"{file} is not valid TOML: {exc}") from None
     except UnicodeDecodeError:
-        raise InvalidInputError(f"{what} {path} is not valid TOML: not UTF-8 text") from None
+        raise InvalidInputError(f"{file} is not valid TOML: not UTF-8 text") from None
     except OSError as exc:
-        raise InvalidInputError(f"cannot read {what} {path}: {exc.strerror}") from None
+        raise InvalidInputError(f"cannot read {file}: {exc.strerror}") from None

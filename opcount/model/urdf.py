@@ -29,7 +29,7 @@ import numpy as np
 
 from ..errors import InvalidInputError, shown
 from .chain import STANDARD_GRAVITY_VECTOR, Chain, Joint
-from .limits import MAX_CHAIN_JOINTS, floating_point_refused
+from .limits import MAX_CHAIN_JOINTS, file_named, floating_point_refused, named
 from .urdftree import check_urdf_tree, read_urdf_tree
 
 __all__ = ["chain_from_urdf"]
@@ -78,12 +78,13 @@ def _read_robot(path: Path):
     """The yourdfpy robot of the URDF file `path` and its checked tree (`opcount.model.urdftree`)."""
     root = read_urdf_tree(path)
     tree = check_urdf_tree(path, root)
+    file = file_named("URDF file", path)
     yourdfpy = _yourdfpy()
     try:
         # The element parser alone: building a yourdfpy.URDF would resolve mesh files.
         return yourdfpy.URDF._parse_robot(xml_element=root), tree
     except Exception as exc:  # noqa: BLE001 - any parse failure of a user file is one line
-        raise InvalidInputError(f"URDF file {path}: cannot parse: {type(exc).__name__}: {exc}") from None
+        raise InvalidInputError(f"{file}: cannot parse: {type(exc).__name__}: {exc}") from None
 
 
 def _origin(matrix) -> tuple[np.ndarray, np.ndarray]:
@@ -97,7 +98,7 @@ def _body(link, notes: list[str]) -> np.ndarray:
     """The link's 10 parameters (m, h, I_o as a 3x3 in slots) in its own frame, as (m, h[3], Io[9])."""
     inertial = link.inertial
     if inertial is None:
-        notes.append(f"link {link.name} has no <inertial>: taken as massless")
+        notes.append(f"link {named(link.name)} has no <inertial>: taken as massless")
         return np.zeros(13)
     # urdftree checked that <mass> and all of <inertia> are there, finite, mass >= 0.
     r, c = _origin(inertial.origin)
@@ -156,6 +157,7 @@ def chain_from_urdf(
     if off_chain not in ("lock", "drop"):
         raise InvalidInputError(f"off_chain must be 'lock' or 'drop', got {shown(off_chain)}")
     path = Path(path)
+    file = file_named("URDF file", path)
     robot, tree = _read_robot(path)
     # The tree is checked (one root, one parent per link, no cycle): every walk below ends.
     links = {link.name: link for link in robot.links}
@@ -168,7 +170,7 @@ def chain_from_urdf(
     if base is None:
         base = tree.root
     elif base not in links:
-        raise InvalidInputError(f"URDF file {path}: unknown base link {shown(base)}; links are {_few(names)}")
+        raise InvalidInputError(f"{file}: unknown base link {shown(base)}; links are {_few(names)}")
     if tip is None:
         leaves, stack = [], [base]
         while stack:
@@ -178,31 +180,32 @@ def chain_from_urdf(
                 leaves.append(name)
             stack.extend(kids)
         if len(leaves) != 1:
-            raise InvalidInputError(f"URDF file {path}: several leaf links {_few(sorted(leaves))}; pass tip=")
+            raise InvalidInputError(f"{file}: several leaf links {_few(sorted(leaves))}; pass tip=")
         tip = leaves[0]
     elif tip not in links:
-        raise InvalidInputError(f"URDF file {path}: unknown tip link {shown(tip)}; links are {_few(names)}")
+        raise InvalidInputError(f"{file}: unknown tip link {shown(tip)}; links are {_few(names)}")
 
     path_joints = []
     link = tip
     while link != base:
         if link not in parent_joint:
-            raise InvalidInputError(f"URDF file {path}: link {tip} is not below base {base}")
+            raise InvalidInputError(f"{file}: link {named(tip)} is not below base {named(base)}")
         j = parent_joint[link]
         path_joints.append(j)
         link = j.parent
     path_joints.reverse()
     moving = sum(j.type in _MOVING for j in path_joints)
     if moving > MAX_CHAIN_JOINTS:
-        raise InvalidInputError(f"URDF file {path}: {moving} movable joints from {shown(base, 60)} to "
-                                f"{shown(tip, 60)} (at most {MAX_CHAIN_JOINTS})")
+        raise InvalidInputError(f"{file}: {moving} movable joints from {named(base)} to "
+                                f"{named(tip)} (at most {MAX_CHAIN_JOINTS})")
     for j in path_joints:
         if j.type not in _MOVING and j.type != "fixed":
-            raise InvalidInputError(f"URDF file {path}: joint {j.name} is {j.type}; only revolute, continuous, "
-                                    "prismatic and fixed joints can form a serial chain")
+            raise InvalidInputError(f"{file}: joint {named(j.name)} is {j.type}; only revolute, "
+                                    "continuous, prismatic and fixed joints can form a serial chain")
         if j.mimic is not None:
             raise InvalidInputError(
-                f"URDF file {path}: joint {j.name} mimics {j.mimic.joint}; mimic joints are not supported"
+                f"{file}: joint {named(j.name)} mimics {named(str(j.mimic.joint))}; mimic joints are not "
+                "supported"
             )
 
     on_chain = {base} | {j.child for j in path_joints}
@@ -222,10 +225,11 @@ def chain_from_urdf(
             j, link = stack.pop()
             if j is not None and j.type != "fixed":
                 if off_chain == "drop":
-                    notes.append(f"joint {j.name} ({j.type}) is off the chain: link {link} and beyond dropped")
+                    notes.append(f"joint {named(j.name)} ({j.type}) is off the chain: link {named(link)} "
+                                 "and beyond dropped")
                     continue
-                notes.append(f"joint {j.name} ({j.type}) is off the chain: locked at 0, link {link} "
-                             f"and beyond carried by link {carrier}")
+                notes.append(f"joint {named(j.name)} ({j.type}) is off the chain: locked at 0, link {named(link)} "
+                             f"and beyond carried by link {named(carrier)}")
             order.append(link)
             own[link] = _body(links[link], notes) if link != base else np.zeros(13)
             off = [k for k in children[link] if k.child not in on_chain]
@@ -241,16 +245,16 @@ def chain_from_urdf(
             body[link] = total
         return body[name]
 
-    with floating_point_refused(f"URDF file {path}"):
-        joints = _assemble(path, path_joints, rigid_body, notes, friction, base, tip)
+    with floating_point_refused(file):
+        joints = _assemble(file, path_joints, rigid_body, notes, friction, base, tip)
         name = getattr(robot, "name", None) or path.stem
         try:
             return Chain(tuple(joints), gravity=tuple(gravity), name=str(name), notes=tuple(notes))
         except InvalidInputError as exc:
-            raise InvalidInputError(f"URDF file {path}: {exc}") from None
+            raise InvalidInputError(f"{file}: {exc}") from None
 
 
-def _assemble(path: Path, path_joints: list, rigid_body, notes: list[str], friction: bool, base: str,
+def _assemble(file: str, path_joints: list, rigid_body, notes: list[str], friction: bool, base: str,
               tip: str) -> list[Joint]:
     """The chain's joints: fixed joints merged into the next movable one, bodies from `rigid_body`."""
     joints: list[Joint] = []
@@ -262,10 +266,10 @@ def _assemble(path: Path, path_joints: list, rigid_body, notes: list[str], frict
         if j.type == "fixed":
             if spec is not None:
                 spec["body"] = spec["body"] + _moved(rigid_body(j.child), acc_r, acc_p)
-            notes.append(f"fixed joint {j.name} merged")
+            notes.append(f"fixed joint {named(j.name)} merged")
             continue
         if spec is not None:
-            joints.append(_make_joint(path, spec))
+            joints.append(_make_joint(file, spec))
         damping = coulomb = 0.0
         if friction and j.dynamics is not None:
             damping = float(j.dynamics.damping or 0.0)
@@ -275,19 +279,19 @@ def _assemble(path: Path, path_joints: list, rigid_body, notes: list[str], frict
                     viscous=damping, coulomb=coulomb, body=rigid_body(j.child))
         acc_r, acc_p = np.eye(3), np.zeros(3)
     if spec is None:
-        raise InvalidInputError(f"URDF file {path}: no movable joint between {base} and {tip}")
-    joints.append(_make_joint(path, spec))
+        raise InvalidInputError(f"{file}: no movable joint between {named(base)} and {named(tip)}")
+    joints.append(_make_joint(file, spec))
     return joints
 
 
-def _make_joint(path: Path, spec: dict) -> Joint:
+def _make_joint(file: str, spec: dict) -> Joint:
     m, c, i_c = _unpack(spec["body"])
     try:
         return Joint(spec["name"], spec["kind"], axis=spec["axis"], rotation=spec["rotation"],
                      translation=spec["translation"], mass=m, com=c, inertia=i_c,
                      viscous=spec["viscous"], coulomb=spec["coulomb"])
     except InvalidInputError as exc:
-        raise InvalidInputError(f"URDF file {path}: {exc}") from None
+        raise InvalidInputError(f"{file}: {exc}") from None
 
 
 def _few(names: list[str], most: int = 12) -> str:

@@ -35,6 +35,8 @@ from .limits import (
     MAX_XML_DEPTH,
     check_magnitude,
     check_name,
+    file_named,
+    named,
 )
 
 __all__ = ["JOINT_TYPES", "UrdfTree", "read_urdf_tree", "check_urdf_tree"]
@@ -59,45 +61,46 @@ class UrdfTree:
 
 def read_urdf_tree(path: Path) -> etree._Element:
     """The ``<robot>`` element of the URDF file `path`, parsed safely; one line if it cannot be."""
+    file = file_named("URDF file", path)
     if not path.exists():
-        raise InvalidInputError(f"URDF file not found: {path}")
+        raise InvalidInputError(f"{file} not found")
     if not path.is_file():  # a FIFO would block, a device never end
-        raise InvalidInputError(f"URDF file {path} is not a regular file")
+        raise InvalidInputError(f"{file} is not a regular file")
     try:
         with path.open("rb") as stream:
             raw = stream.read(MAX_URDF_BYTES + 1)
     except OSError as exc:
-        raise InvalidInputError(f"cannot read URDF file {path}: {exc.strerror}") from None
+        raise InvalidInputError(f"cannot read {file}: {exc.strerror}") from None
     if len(raw) > MAX_URDF_BYTES:
-        raise InvalidInputError(f"URDF file {path} is larger than {MAX_URDF_BYTES} bytes")
+        raise InvalidInputError(f"{file} is larger than {MAX_URDF_BYTES} bytes")
     # Strict parse (yourdfpy's own loader silently recovers broken XML); no entities, no network.
     parser = etree.XMLParser(remove_comments=True, resolve_entities=False, no_network=True, huge_tree=False,
                              load_dtd=False)
     try:
         root = etree.fromstring(raw, parser=parser)
     except etree.XMLSyntaxError as exc:
-        raise InvalidInputError(f"URDF file {path} is not well-formed XML: {exc}") from None
+        raise InvalidInputError(f"{file} is not well-formed XML: {exc}") from None
     if root.getroottree().docinfo.internalDTD is not None:
-        raise InvalidInputError(f"URDF file {path}: a <!DOCTYPE> with declarations is not accepted in a URDF")
+        raise InvalidInputError(f"{file}: a <!DOCTYPE> with declarations is not accepted in a URDF")
     if root.tag != "robot":
-        raise InvalidInputError(f"URDF file {path}: root element is <{shown(root.tag)}>, not <robot>")
-    _check_depth(path, root)
+        raise InvalidInputError(f"{file}: root element is <{shown(root.tag)}>, not <robot>")
+    _check_depth(file, root)
     return root
 
 
-def _check_depth(path: Path, root: etree._Element) -> None:
+def _check_depth(file: str, root: etree._Element) -> None:
     stack = [(root, 1)]
     while stack:
         element, depth = stack.pop()
         if depth > MAX_XML_DEPTH:
-            raise InvalidInputError(f"URDF file {path}: elements nested more than {MAX_XML_DEPTH} deep "
+            raise InvalidInputError(f"{file}: elements nested more than {MAX_XML_DEPTH} deep "
                                     f"(line {element.sourceline})")
         stack.extend((child, depth + 1) for child in element)
 
 
 def check_urdf_tree(path: Path, robot: etree._Element) -> UrdfTree:
     """Check the structure and numbers of the ``<robot>`` element (module docstring); its tree."""
-    file = f"URDF file {path}"
+    file = file_named("URDF file", path)
     check_name(f"{file}: <robot name>", robot.get("name"))
     link_elements, joint_elements = robot.findall("link"), robot.findall("joint")
     if len(joint_elements) > MAX_URDF_JOINTS or len(link_elements) > MAX_URDF_JOINTS + 1:
@@ -108,12 +111,12 @@ def check_urdf_tree(path: Path, robot: etree._Element) -> UrdfTree:
     if not links:
         raise InvalidInputError(f"{file}: no links")
     for name, element in links.items():
-        _check_link(f"{file}: link {shown(name, 60)}", element)
+        _check_link(f"{file}: link {named(name)}", element)
 
     parent: dict[str, str] = {}
     parent_joint: dict[str, str] = {}
     for name, element in joints.items():
-        where = f"{file}: joint {shown(name, 60)}"
+        where = f"{file}: joint {named(name)}"
         kind = element.get("type")
         if kind not in JOINT_TYPES:
             raise InvalidInputError(f"{where}: type must be one of {', '.join(JOINT_TYPES)}, got {shown(kind)}")
@@ -124,14 +127,14 @@ def check_urdf_tree(path: Path, robot: etree._Element) -> UrdfTree:
             if tag is None or tag.get("link") is None:
                 raise InvalidInputError(f"{where}: no <{end} link=...>")
             if tag.get("link") not in links:
-                raise InvalidInputError(f"{where}: <{end}> names unknown link {shown(tag.get('link'), 60)}")
+                raise InvalidInputError(f"{where}: <{end}> names unknown link {named(tag.get('link'))}")
             ends.append(tag.get("link"))
         above, below = ends
         if above == below:
-            raise InvalidInputError(f"{where}: link {shown(above, 60)} is its own parent")
+            raise InvalidInputError(f"{where}: link {named(above)} is its own parent")
         if below in parent_joint:
-            raise InvalidInputError(f"{file}: link {shown(below, 60)} has two parent joints, "
-                                    f"{shown(parent_joint[below], 60)} and {shown(name, 60)}")
+            raise InvalidInputError(f"{file}: link {named(below)} has two parent joints, "
+                                    f"{named(parent_joint[below])} and {named(name)}")
         parent[below], parent_joint[below] = above, name
         _check_vector_attributes(where, element.find("origin"), ("xyz", "rpy"))
         axis = element.find("axis")
@@ -168,7 +171,7 @@ def _unique_names(file: str, kind: str, elements: list) -> dict[str, etree._Elem
     for element in elements:
         name = check_name(f"{file}: <{kind}> on line {element.sourceline}", element.get("name"))
         if name in named:
-            raise InvalidInputError(f"{file}: two {kind}s named {shown(name, 60)} "
+            raise InvalidInputError(f"{file}: two {kind}s named {named(name)} "
                                     f"(lines {named[name].sourceline} and {element.sourceline})")
         named[name] = element
     return named
@@ -255,5 +258,5 @@ def _cycle(start: str, parent: dict[str, str]) -> list[str]:
 
 
 def _listed(names: list[str], most: int = 6) -> str:
-    shown_names = ", ".join(shown(n, 60) for n in names[:most])
+    shown_names = ", ".join(named(n) for n in names[:most])
     return shown_names + (f" and {len(names) - most} more" if len(names) > most else "")
