@@ -167,14 +167,14 @@ def check_urdf_tree(path: Path, robot: etree._Element) -> UrdfTree:
 
 
 def _unique_names(file: str, kind: str, elements: list) -> dict[str, etree._Element]:
-    named: dict[str, etree._Element] = {}
+    seen: dict[str, etree._Element] = {}
     for element in elements:
         name = check_name(f"{file}: <{kind}> on line {element.sourceline}", element.get("name"))
-        if name in named:
+        if name in seen:
             raise InvalidInputError(f"{file}: two {kind}s named {named(name)} "
-                                    f"(lines {named[name].sourceline} and {element.sourceline})")
-        named[name] = element
-    return named
+                                    f"(lines {seen[name].sourceline} and {element.sourceline})")
+        seen[name] = element
+    return seen
 
 
 def _check_single(where: str, element: etree._Element, tags: Iterable[str]) -> None:
