@@ -132,6 +132,8 @@ URDF_CASES = [
     ("mass-missing", arm({}, inertial='<inertial><inertia ixx="1" ixy="0" ixz="0" iyy="1" iyz="0" izz="1"/>'
                      "</inertial>"), [], ["link l1", "no <mass value"]),
     ("damping-nan", arm(dict(extra='<dynamics damping="nan"/>')), [], ["joint j1", "<dynamics damping>"]),
+    ("limit-text", arm(dict(extra="")).replace('effort="1"', 'effort="lots"'), [],
+     ["joint j1", "<limit effort>", "'lots' is not a number"]),
     ("two-origins", arm(dict(extra='<origin xyz="1 2 3"/>')), [], ["joint j1", "2 <origin> elements"]),
     ("two-inertials", arm({}, inertial=INERTIAL.format(com="0 0 0", mass=1, ixx=0.1) * 2), [],
      ["link l1", "2 <inertial> elements"]),
@@ -208,6 +210,16 @@ def invoke(args):
         signal.setitimer(signal.ITIMER_REAL, 0)
         signal.signal(signal.SIGALRM, previous)
     return result, time.monotonic() - start, caught
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _imports_done():
+    # The 5 s bound is for the work a file causes, not for importing the CLI's modules (SymPy,
+    # yourdfpy: seconds on a loaded machine), which the first invocation of a process pays.
+    from opcount.model.urdf import _yourdfpy
+
+    _yourdfpy()
+    CliRunner().invoke(cli, ["analyze", "--help"])
 
 
 def refused_by_cli(args, words):
@@ -317,6 +329,13 @@ def test_a_chain_at_the_limit_loads(tmp_path):
     path = tmp_path / "two_hundred.urdf"
     path.write_text(chain_of(limits.MAX_CHAIN_JOINTS))
     assert chain_from_urdf(path).dof == limits.MAX_CHAIN_JOINTS
+
+
+def test_unused_joint_limits_may_be_infinite(tmp_path):
+    # opcount ignores <limit>; urdfdom reads "inf" there, so the checks do too.
+    path = tmp_path / "limits.urdf"
+    path.write_text(arm(dict(extra="")).replace('lower="-1" upper="1"', 'lower="-inf" upper="inf"'))
+    assert chain_from_urdf(path).dof == 1
 
 
 def test_names_at_the_limit_and_odd_names_load(tmp_path):

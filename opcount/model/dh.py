@@ -89,6 +89,13 @@ def chain_from_dh(
     Returns
     -------
     Chain
+
+    Raises
+    ------
+    InvalidInputError
+        More than `MAX_CHAIN_JOINTS` rows (refused before any row is read), an unknown or missing
+        key, a number that is not finite or beyond `MAX_MAGNITUDE`, a name that is not text, too
+        long or repeated; the message names the row and the key.
     """
     if convention not in CONVENTIONS:
         raise InvalidInputError(f"unknown DH convention {shown(convention)}; choose from {CONVENTIONS}")

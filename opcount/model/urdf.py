@@ -14,6 +14,10 @@ leaf below the base). Along it:
 * floating and planar joints, and mimic joints, are refused by name;
 * ``<dynamics damping friction>`` become viscous and Coulomb friction (``friction=False`` ignores them);
 * a link without ``<inertial>`` is massless (noted in `Chain.notes`).
+
+The file is untrusted input: `opcount.model.urdftree` parses it safely and checks its structure
+(one tree, unique names, known links, well-formed finite numbers) and size against
+`opcount.model.limits` before yourdfpy's element parser or any of the code below sees it.
 """
 
 from __future__ import annotations
@@ -151,6 +155,14 @@ def chain_from_urdf(
     Chain
         One `Joint` per movable joint on the chain, named as in the file; `Chain.notes`
         says what was merged, dropped or assumed.
+
+    Raises
+    ------
+    InvalidInputError
+        One line naming the file and the element: a file that is missing, not XML, beyond a
+        limit of `opcount.model.limits` (size, nesting, joints, name length, magnitudes) or not
+        one well-formed tree (`opcount.model.urdftree`); a base or tip that is not in it; a chain
+        with a floating, planar or mimic joint, or more than `MAX_CHAIN_JOINTS` movable joints.
     """
     if not isinstance(path, (str, os.PathLike)) or not str(path).strip():
         raise InvalidInputError(f"URDF file: no file name given ({path!r})")

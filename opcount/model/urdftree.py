@@ -152,7 +152,8 @@ def check_urdf_tree(path: Path, robot: etree._Element) -> UrdfTree:
                                                  "k_velocity"))):
             found = element.find(tag)
             for key in keys if found is not None else ():
-                _numbers(where, found, key, 1, bounded=False)  # not used by opcount, but parsed
+                # Not used by opcount, but parsed (by yourdfpy): a number, as urdfdom reads it.
+                _numbers(where, found, key, 1, bounded=False)
 
     roots = [name for name in links if name not in parent]
     if len(roots) > 1:
@@ -214,7 +215,10 @@ def _check_vector_attributes(where: str, element, keys: Iterable[str]) -> dict[s
 
 
 def _numbers(where: str, element: etree._Element, key: str, count: int, bounded: bool = True):
-    """The `count` numbers of attribute `key` (None when it is absent), or one line saying what is wrong."""
+    """The `count` numbers of attribute `key` (None when it is absent), or one line saying what is wrong.
+
+    `bounded`: plain decimals within `MAX_MAGNITUDE` (what opcount computes with); otherwise any
+    number float() reads, infinities included (joint limits, which opcount ignores)."""
     text = element.get(key)
     if text is None:
         return None
@@ -225,9 +229,12 @@ def _numbers(where: str, element: etree._Element, key: str, count: int, bounded:
         raise InvalidInputError(f"{what} must be {wanted}, got {len(parts)}: {shown(text)}")
     values = []
     for part in parts:
-        if not _NUMBER.match(part):
+        if bounded and not _NUMBER.match(part):
             raise InvalidInputError(f"{what}: {shown(part)} is not a number")
-        x = float(part)
+        try:
+            x = float(part)
+        except ValueError:
+            raise InvalidInputError(f"{what}: {shown(part)} is not a number") from None
         values.append(check_magnitude(what, x) if bounded else x)
     return values
 
