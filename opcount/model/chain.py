@@ -28,6 +28,7 @@ import numpy as np
 
 from ..errors import InvalidInputError, shown
 from .arm import PlanarArm
+from .limits import MAX_MAGNITUDE, named
 from .numbers import finite_floats
 
 __all__ = [
@@ -52,7 +53,8 @@ _INERTIA_TOL = 1e-9
 
 
 def _floats(what: str, value, shape: tuple[int, ...], *rules) -> np.ndarray:
-    """`value` as a finite float array of `shape`; `rules` as in `finite_floats`, per entry."""
+    """`value` as a finite float array of `shape`, each entry at most `MAX_MAGNITUDE` in magnitude
+    (so that no product of a derivation overflows); `rules` as in `finite_floats`, per entry."""
     try:
         arr = np.asarray(value, dtype=float)
     except (TypeError, ValueError, OverflowError):
@@ -60,8 +62,14 @@ def _floats(what: str, value, shape: tuple[int, ...], *rules) -> np.ndarray:
     if arr.shape != shape:
         raise InvalidInputError(f"{what} must have shape {shape}, got {arr.shape}")
     finite_floats(arr.ravel().tolist(), lambda k, v: f"{what}: entry {k} is not a number: {shown(v)}",
-                  lambda k, v: f"{what} has a NaN or infinite entry: {shown(arr.tolist())}", *rules)
+                  lambda k, v: f"{what} has a NaN or infinite entry: {shown(arr.tolist())}", _bounded(what), *rules)
     return arr
+
+
+def _bounded(what: str):
+    """A `finite_floats` rule: the value is at most MAX_MAGNITUDE in magnitude."""
+    return (lambda x: abs(x) <= MAX_MAGNITUDE,
+            lambda k, v, x: f"{what}: {x!r} is beyond the limit of {MAX_MAGNITUDE:g} in magnitude")
 
 
 def _at_least_zero(what: str):
@@ -125,23 +133,24 @@ class Joint:
 
     def __post_init__(self) -> None:
         name = str(self.name)
+        label = named(name)  # messages stay one line whatever the name holds
         if self.kind not in ("R", "P"):
-            raise InvalidInputError(f"joint {name}: kind must be 'R' or 'P', got {shown(self.kind)}")
-        axis = _floats(f"joint {name}: axis", self.axis, (3,))
+            raise InvalidInputError(f"joint {label}: kind must be 'R' or 'P', got {shown(self.kind)}")
+        axis = _floats(f"joint {label}: axis", self.axis, (3,))
         norm = float(np.linalg.norm(axis))
         if abs(norm - 1.0) > _AXIS_TOL:
-            raise InvalidInputError(f"joint {name}: axis must be a unit vector, got norm {norm:.9g}")
-        rot = _floats(f"joint {name}: rotation", self.rotation, (3, 3))
+            raise InvalidInputError(f"joint {label}: axis must be a unit vector, got norm {norm:.9g}")
+        rot = _floats(f"joint {label}: rotation", self.rotation, (3, 3))
         if not np.allclose(rot.T @ rot, np.eye(3), rtol=0, atol=_ROT_TOL) or np.linalg.det(rot) < 0:
-            raise InvalidInputError(f"joint {name}: rotation is not a proper orthonormal matrix")
-        trans = _floats(f"joint {name}: translation", self.translation, (3,))
-        mass = float(_floats(f"joint {name}: mass", self.mass, (), _at_least_zero(f"joint {name}: mass")))
-        com = _floats(f"joint {name}: centre of mass", self.com, (3,))
-        inertia = _floats(f"joint {name}: inertia", self.inertia, (3, 3))
-        check_inertia(f"joint {name}: inertia", inertia)
+            raise InvalidInputError(f"joint {label}: rotation is not a proper orthonormal matrix")
+        trans = _floats(f"joint {label}: translation", self.translation, (3,))
+        mass = float(_floats(f"joint {label}: mass", self.mass, (), _at_least_zero(f"joint {label}: mass")))
+        com = _floats(f"joint {label}: centre of mass", self.com, (3,))
+        inertia = _floats(f"joint {label}: inertia", self.inertia, (3, 3))
+        check_inertia(f"joint {label}: inertia", inertia)
         friction = {}
         for key in ("viscous", "coulomb", "armature"):
-            what = f"joint {name}: {key}"
+            what = f"joint {label}: {key}"
             friction[key] = float(_floats(what, getattr(self, key), (), _at_least_zero(what)))
         set_ = object.__setattr__
         set_(self, "name", name)

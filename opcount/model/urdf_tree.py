@@ -19,7 +19,8 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InvalidInputError, shown
-from .chain import STANDARD_GRAVITY_VECTOR, Chain, Joint
+from .chain import STANDARD_GRAVITY_VECTOR, Chain
+from .limits import MAX_CHAIN_JOINTS, file_named, floating_point_refused, named
 from .urdf import _MOVING, _body, _gravity_at, _make_joint, _moved, _origin, _read_robot
 
 __all__ = ["tree_from_urdf", "robot_from_urdf"]
@@ -32,29 +33,18 @@ def _tree(path, base, tips, *, friction=True, gravity=STANDARD_GRAVITY_VECTOR, o
     if off_tree not in ("lock", "drop"):
         raise InvalidInputError(f"off_tree must be 'lock' or 'drop', got {shown(off_tree)}")
     path = Path(path)
-    robot = _read_robot(path)
+    file = file_named("URDF file", path)
+    robot, checked = _read_robot(path)  # one tree, unique names, known links, finite numbers
     links = {link.name: link for link in robot.links}
-    if not links:
-        raise InvalidInputError(f"URDF file {path}: no links")
     children: dict[str, list] = {name: [] for name in links}
     parent_joint: dict[str, object] = {}
     for j in robot.joints:
-        for end in (j.parent, j.child):
-            if end not in links:
-                raise InvalidInputError(f"URDF file {path}: joint {j.name} names unknown link {shown(end)}")
-        if j.child in parent_joint:
-            raise InvalidInputError(f"URDF file {path}: link {j.child} has two parent joints")
         parent_joint[j.child] = j
         children[j.parent].append(j)
-    roots = [n for n in links if n not in parent_joint]
-    if len(roots) != 1:
-        raise InvalidInputError(f"URDF file {path}: {len(roots)} root links {sorted(roots)[:4]}; "
-                                "a URDF tree has exactly one" if roots else f"URDF file {path}: no root link "
-                                "(the joints form a cycle)")
     if base is None:
-        base = roots[0]
+        base = checked.root
     elif base not in links:
-        raise InvalidInputError(f"URDF file {path}: unknown base link {shown(base)}")
+        raise InvalidInputError(f"{file}: unknown base link {shown(base)}")
 
     wanted: set[str] | None = None
     if tips is not None:
@@ -62,11 +52,11 @@ def _tree(path, base, tips, *, friction=True, gravity=STANDARD_GRAVITY_VECTOR, o
         wanted = set()
         for tip in tips:
             if tip not in links:
-                raise InvalidInputError(f"URDF file {path}: unknown tip link {shown(tip)}")
+                raise InvalidInputError(f"{file}: unknown tip link {shown(tip)}")
             link = tip
             while link != base:
                 if link not in parent_joint:
-                    raise InvalidInputError(f"URDF file {path}: link {tip} is not below base {base}")
+                    raise InvalidInputError(f"{file}: link {named(tip)} is not below base {named(base)}")
                 wanted.add(link)
                 link = parent_joint[link].parent
 
@@ -93,11 +83,11 @@ def _tree(path, base, tips, *, friction=True, gravity=STANDARD_GRAVITY_VECTOR, o
             r_j, p_j = r_acc @ r, r_acc @ p + p_acc
             kept = j.type in _MOVING and (wanted is None or j.child in wanted)
             if j.type not in _MOVING and j.type != "fixed":
-                raise InvalidInputError(f"URDF file {path}: joint {j.name} is {j.type}; only revolute, "
+                raise InvalidInputError(f"{file}: joint {named(j.name)} is {j.type}; only revolute, "
                                         "continuous, prismatic and fixed joints can form a tree")
             if kept:
                 if j.mimic is not None:
-                    raise InvalidInputError(f"URDF file {path}: joint {j.name} mimics {j.mimic.joint}; "
+                    raise InvalidInputError(f"{file}: joint {named(j.name)} mimics {named(str(j.mimic.joint))}; "
                                             "mimic joints are not supported")
                 damping = coulomb = 0.0
                 if friction and j.dynamics is not None:
@@ -108,19 +98,26 @@ def _tree(path, base, tips, *, friction=True, gravity=STANDARD_GRAVITY_VECTOR, o
                              viscous=damping, coulomb=coulomb, child=j.child)
                 pending.append((j.child, carrier, np.eye(3), np.zeros(3), joint))
             elif j.type == "fixed" or off_tree == "lock":
-                notes.append(f"fixed joint {j.name} merged" if j.type == "fixed" else
-                             f"joint {j.name} ({j.type}) is not kept: locked at 0, link {j.child} and beyond merged")
+                notes.append(f"fixed joint {named(j.name)} merged" if j.type == "fixed" else
+                             f"joint {named(j.name)} ({j.type}) is not kept: locked at 0, link {named(j.child)} "
+                             "and beyond merged")
                 pending.append((j.child, carrier, r_j, p_j, None))
             else:
-                notes.append(f"joint {j.name} ({j.type}) is not kept: link {j.child} and beyond dropped")
+                notes.append(f"joint {named(j.name)} ({j.type}) is not kept: link {named(j.child)} and beyond dropped")
         stack.extend(reversed(pending))  # siblings in file order
     if not specs:
-        raise InvalidInputError(f"URDF file {path}: no movable joint below {base}")
-    # Depth-first order numbers the joints so that every parent comes first.
-    joints: list[Joint] = [_make_joint({**spec, "body": bodies[k]}) for k, spec in enumerate(specs, start=1)]
+        raise InvalidInputError(f"{file}: no movable joint below {named(base)}")
+    if len(specs) > MAX_CHAIN_JOINTS:
+        raise InvalidInputError(f"{file}: {len(specs)} movable joints below {named(base)} (at most {MAX_CHAIN_JOINTS})")
     name = getattr(robot, "name", None) or path.stem
-    tree = Chain(tuple(joints), gravity=_gravity_at(base, parent_joint, gravity), name=str(name), notes=tuple(notes),
-                 parents=tuple(parents))
+    with floating_point_refused(file):
+        # Depth-first order numbers the joints so that every parent comes first.
+        joints = [_make_joint(file, {**spec, "body": bodies[k]}) for k, spec in enumerate(specs, start=1)]
+        try:
+            tree = Chain(tuple(joints), gravity=_gravity_at(base, parent_joint, gravity), name=str(name),
+                         notes=tuple(notes), parents=tuple(parents))
+        except InvalidInputError as exc:
+            raise InvalidInputError(f"{file}: {exc}") from None
     return tree, specs[-1]["child"]
 
 
