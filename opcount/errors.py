@@ -10,8 +10,13 @@ class OpcountError(Exception):
     """Base class of opcount's own errors."""
 
 
-class InvalidInputError(OpcountError, ValueError):
-    """A value given by the user (DOF, parameter, file) is not acceptable."""
+class InvalidInputError(OpcountError, ValueError, TypeError):
+    """A value given by the user (DOF, parameter, file, an argument of the Python API) is not acceptable.
+
+    It is a `ValueError` and a `TypeError`, so ``except ValueError`` and ``except TypeError`` both
+    catch it, as Python users expect of a bad value (NaN gravity) and of a bad type (``mul_cost="4"``,
+    None where a name belongs) alike; its message names the argument.
+    """
 
 
 def shown(value, limit: int = 40) -> str:

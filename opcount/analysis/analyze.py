@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from numbers import Real
 
+from ..arguments import choice, flag, instance, items, real, text, whole
 from ..counting.forms import (
     FORM_NOTES,
     ControllerCount,
@@ -35,6 +36,14 @@ class ModelInfo:
     max_snap: float = 0.0
     snap: float = 0.0
 
+    def __post_init__(self) -> None:
+        for name in ("name", "geometry", "inertia"):
+            text(f"ModelInfo {name}", getattr(self, name))
+        whole("ModelInfo dof", self.dof, minimum=1)
+        choice("ModelInfo kind", self.kind, ("planar", "chain"))
+        for name in ("max_snap", "snap"):
+            real(f"ModelInfo {name}", getattr(self, name), minimum=0)
+
     @property
     def header(self) -> str:
         if self.kind == "planar":
@@ -62,12 +71,11 @@ MAX_WEIGHT = 1e12
 
 def check_cost_weight(name: str, value: Real) -> Real:
     """A finite, non-negative cost weight (at most MAX_WEIGHT); integral floats become ints so
-    costs stay exact."""
+    costs stay exact. A number, not text: the CLI converts its option first
+    (`opcount.arguments.number_from_text`)."""
+    if isinstance(value, bool) or not isinstance(value, Real):  # True is 1 to float(), never a cost
+        raise InvalidInputError(f"{name} must be a number, got {shown(value)}")
     try:
-        if isinstance(value, str) and "_" in value:  # float() takes "1_000"; a typo more often than not
-            raise ValueError
-        if isinstance(value, bool):  # True is 1 to float(), but never meant as a cost
-            raise TypeError
         x = float(value)
     except (TypeError, ValueError, OverflowError):
         raise InvalidInputError(f"{name} must be a number, got {shown(value)}") from None
@@ -108,6 +116,26 @@ class AnalysisResult:
     control_law: bool = False
     notes: tuple[str, ...] = field(default=())
     model: ModelInfo | None = None
+
+    def __post_init__(self) -> None:
+        set_ = object.__setattr__
+        set_(self, "dof", whole("AnalysisResult dof", self.dof, minimum=1))
+        text("AnalysisResult form", self.form)
+        set_(self, "add_cost", check_cost_weight("AnalysisResult add_cost", self.add_cost))
+        set_(self, "mul_cost", check_cost_weight("AnalysisResult mul_cost", self.mul_cost))
+        controllers = items("AnalysisResult controllers", self.controllers)
+        if not controllers or not all(isinstance(c, ControllerCount) for c in controllers):
+            raise InvalidInputError(f"AnalysisResult controllers must be a non-empty sequence of ControllerCount, "
+                                    f"got {shown(self.controllers)}")
+        set_(self, "controllers", controllers)
+        instance("AnalysisResult shared_central", self.shared_central, ControllerCount)
+        set_(self, "control_law", flag("AnalysisResult control_law", self.control_law))
+        notes = items("AnalysisResult notes", self.notes)
+        for note in notes:
+            text("AnalysisResult notes: each note", note)
+        set_(self, "notes", notes)
+        if self.model is not None:
+            instance("AnalysisResult model", self.model, ModelInfo)
 
     @property
     def is_chain(self) -> bool:
@@ -254,6 +282,9 @@ def analyze(dof, form: str = "tree", add_cost: Real = 1, mul_cost: Real = 4,
     >>> [(c.ops.adds, c.ops.mults) for c in r.controllers]
     [(64, 104), (50, 78), (14, 22)]
     """
+    control_law = flag("control_law", control_law)
+    numeric_inertia = flag("numeric_inertia", numeric_inertia)
+    symbolic_geometry = flag("symbolic_geometry", symbolic_geometry)
     if isinstance(dof, Chain):
         return analyze_chain(dof, form, add_cost, mul_cost, control_law, numeric_inertia=numeric_inertia,
                              symbolic_geometry=symbolic_geometry, snap=snap)
@@ -275,6 +306,7 @@ def analyze_chain(chain: Chain, form: str = "central", add_cost: Real = 1, mul_c
                   control_law: bool = False, *, numeric_inertia: bool = False, symbolic_geometry: bool = False,
                   snap: float = 1e-9) -> AnalysisResult:
     """`analyze` for a general serial chain (its customized spatial Newton-Euler program)."""
+    instance("chain", chain, Chain)
     check_chain_form(form)
     add_cost, mul_cost = check_cost_weights(add_cost, mul_cost)
     d = derive_chain(chain, control_law=control_law, numeric_inertia=numeric_inertia,

@@ -38,6 +38,7 @@ import pandas as pd
 from numpy.polynomial import Polynomial
 from scipy.optimize import OptimizeWarning, curve_fit
 
+from ..arguments import flag, items, text, whole
 from ..errors import InvalidInputError, shown
 from .sweep import QUANTITIES, SweepResult
 
@@ -130,6 +131,25 @@ class ModelFit:
     r2: float
     exact_interpolation: bool
 
+    def __post_init__(self) -> None:
+        for name in ("name", "kind", "quantity", "method"):
+            text(f"ModelFit {name}", getattr(self, name))
+        set_ = object.__setattr__
+        params = items("ModelFit params", self.params)
+        if not all(isinstance(p, Real) and not isinstance(p, bool) for p in params):
+            raise InvalidInputError(f"ModelFit params must be numbers, got {shown(self.params)}")
+        set_(self, "params", params)
+        names = items("ModelFit param_names", self.param_names)
+        if len(names) != len(self.params) or not all(isinstance(n, str) for n in names):
+            raise InvalidInputError(f"ModelFit param_names must be {len(self.params)} names, one per parameter, "
+                                    f"got {shown(self.param_names)}")
+        set_(self, "param_names", names)
+        set_(self, "fit_dofs", tuple(whole("ModelFit fit_dofs: each N", n) for n in items("ModelFit fit_dofs",
+                                                                                         self.fit_dofs)))
+        if isinstance(self.r2, bool) or not isinstance(self.r2, Real):  # NaN allowed: R^2 of constant data
+            raise InvalidInputError(f"ModelFit r2 must be a number, got {shown(self.r2)}")
+        set_(self, "exact_interpolation", flag("ModelFit exact_interpolation", self.exact_interpolation))
+
     @property
     def n_points(self) -> int:
         return len(self.fit_dofs)
@@ -197,19 +217,22 @@ class ModelFit:
         }
 
 
-def _as_arrays(dofs, values) -> tuple[tuple[int, ...], np.ndarray, np.ndarray]:
-    """(N as ints, N as floats, values as floats); anything else is an `InvalidInputError`."""
-    for name, seq in (("N", dofs), ("values", values)):
-        if isinstance(seq, (str, bytes)) or not hasattr(seq, "__len__") or not hasattr(seq, "__iter__"):
-            raise InvalidInputError(f"the {name} to fit must be a sequence of numbers, got {shown(seq)}")
+def _as_arrays(dofs, values, names: tuple[str, str] = ("dofs", "values")
+               ) -> tuple[tuple[int, ...], np.ndarray, np.ndarray]:
+    """(N as ints, N as floats, values as floats); anything else is an `InvalidInputError` naming
+    the argument (`names`: what the caller calls the N and the values)."""
+    dname, vname = names
+    for name, seq in ((dname, dofs), (vname, values)):
+        if isinstance(seq, (str, bytes, dict)) or not hasattr(seq, "__len__") or not hasattr(seq, "__iter__"):
+            raise InvalidInputError(f"{name}: the N and values to fit must be sequences of numbers, got {shown(seq)}")
     if not all(isinstance(n, (int, np.integer)) and not isinstance(n, bool) for n in dofs):
         bad = next(n for n in dofs if not isinstance(n, (int, np.integer)) or isinstance(n, bool))
-        raise InvalidInputError(f"each N to fit must be a whole number, got {shown(bad)}")
+        raise InvalidInputError(f"{dname}: each N to fit must be a whole number, got {shown(bad)}")
     dofs = tuple(int(n) for n in dofs)
     if len(dofs) != len(values):
-        raise InvalidInputError(f"{len(dofs)} N values but {len(values)} y values")
+        raise InvalidInputError(f"{dname} and {vname}: {len(dofs)} N values but {len(values)} y values")
     if len(set(dofs)) != len(dofs):
-        raise InvalidInputError("each N may appear only once in a fit set")
+        raise InvalidInputError(f"{dname}: each N may appear only once in a fit set")
     y = []
     for v in values:
         try:
@@ -217,14 +240,15 @@ def _as_arrays(dofs, values) -> tuple[tuple[int, ...], np.ndarray, np.ndarray]:
                 raise TypeError
             y.append(float(v))
         except (TypeError, ValueError):
-            raise InvalidInputError(f"values to fit must be real numbers, got {shown(v)}") from None
+            raise InvalidInputError(f"{vname}: values to fit must be real numbers, got {shown(v)}") from None
         except OverflowError:  # an int beyond 1.8e308
-            raise InvalidInputError(f"value to fit {shown(v)} is too large for a float (limit 1.8e308)") from None
+            raise InvalidInputError(f"{vname}: value to fit {shown(v)} is too large for a float (limit 1.8e308)"
+                                    ) from None
     y = np.array(y, dtype=float)
     if not np.all(np.isfinite(y)):
-        raise InvalidInputError("values to fit must be finite")
+        raise InvalidInputError(f"{vname}: values to fit must be finite")
     if np.any(np.abs(y) > 1e300):  # the fits square and sum them: keep clear of overflow
-        raise InvalidInputError("values to fit must be below 1e300 in size")
+        raise InvalidInputError(f"{vname}: values to fit must be below 1e300 in size")
     return dofs, np.asarray(dofs, dtype=float), y
 
 
@@ -352,6 +376,21 @@ class FitComparison:
     holdout_actual: tuple[Real, ...]
     models: tuple[ModelFit, ...]
     extra_notes: tuple[str, ...] = field(default=())
+
+    def __post_init__(self) -> None:
+        text("FitComparison label", self.label)
+        text("FitComparison quantity", self.quantity)
+        set_ = object.__setattr__
+        for name in ("fit_dofs", "fit_actual", "holdout_dofs", "holdout_actual"):
+            set_(self, name, items(f"FitComparison {name}", getattr(self, name)))
+        models = items("FitComparison models", self.models)
+        if not all(isinstance(m, ModelFit) for m in models):
+            raise InvalidInputError(f"FitComparison models must be ModelFit objects, got {shown(self.models)}")
+        set_(self, "models", models)
+        notes = items("FitComparison extra_notes", self.extra_notes)
+        for note in notes:
+            text("FitComparison extra_notes: each note", note)
+        set_(self, "extra_notes", notes)
 
     def model(self, name: str) -> ModelFit:
         for m in self.models:
@@ -485,12 +524,14 @@ def fit_models(dofs: Sequence[int], values: Sequence[Real], holdout_dofs: Sequen
     >>> c.best
     'exp'
     """
+    text("quantity", quantity)
+    text("label", label)
     fit_dofs, _, _ = _as_arrays(dofs, values)
-    hold, _, _ = _as_arrays(holdout_dofs, holdout_values)
+    hold, _, _ = _as_arrays(holdout_dofs, holdout_values, ("holdout_dofs", "holdout_values"))
     if overlap := sorted(set(fit_dofs) & set(hold)):
         raise InvalidInputError(f"N {', '.join(map(str, overlap))} in both the fit and the held-out set")
     if any(float(v) <= 0 for v in holdout_values):  # numbers: checked by _as_arrays
-        raise InvalidInputError("held-out values must be positive (errors are relative)")
+        raise InvalidInputError("holdout_values must be positive (errors are relative)")
     models = [fit_polynomial(fit_dofs, values, degree, quantity)]
     extra: list[str] = []
     try:

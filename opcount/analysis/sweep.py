@@ -15,11 +15,12 @@ from numbers import Real
 
 import pandas as pd
 
+from ..arguments import flag, items, naming, optional_callable, text, whole
 from ..counting.forms import CHAIN_FORMS, FORM_NOTES, FORMS, PAPER_FORMS
 from ..errors import InvalidInputError, shown
 from ..model.arm import MAX_DOF, check_dof
 from ..model.families import FAMILIES, family_chain
-from .analyze import AnalysisResult, analyze, check_cost_weights
+from .analyze import AnalysisResult, analyze, check_cost_weight, check_cost_weights
 
 __all__ = ["format_dofs", "SweepResult", "sweep", "parse_dof_range", "check_forms", "SWEEP_COLUMNS", "QUANTITIES"]
 
@@ -80,7 +81,9 @@ def parse_dof_range(text: str) -> tuple[int, ...]:
     >>> parse_dof_range("2..4,8")
     (2, 3, 4, 8)
     """
-    if not isinstance(text, str) or not text.strip():
+    if not isinstance(text, str):
+        raise InvalidInputError(f"text must be a DOF range such as '2..6', got {shown(text)}")
+    if not text.strip():
         raise InvalidInputError("DOF range is empty; give e.g. 2..6, 2,4,8 or 5")
     values: set[int] = set()
     for item in text.split(","):
@@ -142,6 +145,23 @@ class SweepResult:
     control_law: bool
     results: tuple[AnalysisResult, ...]
     family: str | None = None  # a `opcount.model.families` name, or None for the planar arm
+
+    def __post_init__(self) -> None:
+        set_ = object.__setattr__
+        set_(self, "dofs", tuple(whole("SweepResult dofs: each N", n, minimum=1)
+                                 for n in items("SweepResult dofs", self.dofs)))
+        forms = items("SweepResult forms", self.forms)
+        for form in forms:
+            text("SweepResult forms: each form", form)
+        set_(self, "forms", forms)
+        set_(self, "add_cost", check_cost_weight("SweepResult add_cost", self.add_cost))
+        set_(self, "mul_cost", check_cost_weight("SweepResult mul_cost", self.mul_cost))
+        set_(self, "control_law", flag("SweepResult control_law", self.control_law))
+        results = items("SweepResult results", self.results)
+        if not all(isinstance(r, AnalysisResult) for r in results):
+            raise InvalidInputError(f"SweepResult results must be AnalysisResult objects, got {shown(self.results)}")
+        set_(self, "results", results)
+        text("SweepResult family", self.family, optional=True)
 
     @property
     def notes(self) -> tuple[str, ...]:
@@ -254,18 +274,25 @@ def sweep(dofs: Sequence[int] | str, forms: Sequence[str] | str = ("tree",), add
     [0.64, 0.66, 0.69, 0.72, 0.75]
     """
     if isinstance(dofs, str):
-        dofs = parse_dof_range(dofs)
-    elif isinstance(dofs, bytes) or not hasattr(dofs, "__iter__"):
+        with naming("dofs"):
+            dofs = parse_dof_range(dofs)
+    elif isinstance(dofs, (bytes, dict)) or not hasattr(dofs, "__iter__"):
         raise InvalidInputError(f"dofs must be a sequence of whole numbers or a range text such as '2..6', "
                                 f"got {shown(dofs)}")
     else:
-        dofs = tuple(sorted({check_dof(n) for n in dofs}))
+        with naming("dofs"):
+            dofs = tuple(sorted({check_dof(n) for n in dofs}))
         if not dofs:
-            raise InvalidInputError("no DOF given")
-    if family is not None:  # 'all': every form that applies to a chain
-        forms = (forms,) if isinstance(forms, str) else tuple(forms)
-        forms = tuple(g for f in forms for g in (CHAIN_FORMS if f == "all" else (f,)))
-    forms = check_forms(forms)
+            raise InvalidInputError("no DOF given (dofs is empty)")
+    control_law = flag("control_law", control_law)
+    symbolic_geometry = flag("symbolic_geometry", symbolic_geometry)
+    optional_callable("progress", progress)
+    family = text("family", family, optional=True)
+    with naming("forms"):
+        if family is not None:  # 'all': every form that applies to a chain
+            forms = (forms,) if isinstance(forms, str) else items("forms", forms)
+            forms = tuple(g for f in forms for g in (CHAIN_FORMS if f == "all" else (f,)))
+        forms = check_forms(forms)
     if symbolic_geometry and family is None:
         raise InvalidInputError("symbolic_geometry applies to a family sweep")
     if family is not None:

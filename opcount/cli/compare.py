@@ -5,6 +5,7 @@ from __future__ import annotations
 import click
 
 from ..analysis.analyze import check_cost_weight
+from ..arguments import number_from_text
 from ..analysis.comparison import compare_forms
 from ..counting.forms import FORMS
 from ..errors import InvalidInputError
@@ -86,7 +87,8 @@ def _seconds(param, value):
     if value is None:
         return None
     try:
-        return check_cost_weight(param.name.replace("_", " "), value)
+        name = param.name.replace("_", " ")
+        return check_cost_weight(name, number_from_text(name, value))
     except InvalidInputError as exc:
         raise click.BadParameter(str(exc), param=param) from None
 

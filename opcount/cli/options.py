@@ -8,6 +8,7 @@ import re
 import click
 
 from ..analysis.analyze import check_cost_weight
+from ..arguments import number_from_text
 from ..counting.forms import FORMS
 from ..errors import InvalidInputError, shown
 from ..export import FORMATS, check_writable
@@ -80,7 +81,8 @@ def form_option(default: str = "tree", choices=FORMS, multiple: bool = False):
 
 def _weight(ctx, param, value):
     try:
-        return check_cost_weight(param.name.replace("_", " "), value)
+        name = param.name.replace("_", " ")
+        return check_cost_weight(name, number_from_text(name, value))
     except InvalidInputError as exc:
         raise click.BadParameter(str(exc), param=param) from None
 

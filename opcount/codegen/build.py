@@ -55,7 +55,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import InvalidInputError, OpcountError
+from ..arguments import items, optional_callable, path_argument
+from ..errors import InvalidInputError, OpcountError, shown
 from ..model.arm import check_vector
 
 __all__ = [
@@ -244,6 +245,16 @@ class ControlInputs:
     qd_des: Sequence[float]
     qdd_des: Sequence[float]
 
+    def __post_init__(self) -> None:
+        # one finite number per joint, the same count in each; stored as tuples (a call checks the count)
+        for name in ("q", "qd", "q_des", "qd_des", "qdd_des"):
+            value = getattr(self, name)
+            n = len(value) if hasattr(value, "__len__") and not isinstance(value, (str, bytes)) else 0
+            object.__setattr__(self, name, tuple(check_vector(name, value, max(n, 1))))
+        if len({len(getattr(self, name)) for name in ("q", "qd", "q_des", "qd_des", "qdd_des")}) != 1:
+            raise InvalidInputError("q, qd, q_des, qd_des and qdd_des must have one entry per joint each, "
+                                    "the same count")
+
 
 class CompiledArm:
     """A loaded library of generated controllers (see the module docstring)."""
@@ -375,12 +386,26 @@ class RecursiveLibrary:
         return np.array(self.control(p, k, *(np.asarray(v, float).tolist() for v in (q, qd, q_des, qd_des, qdd_des))))
 
 
+def _check_build_options(cc, extra) -> None:
+    """`cc` None, a command line or a sequence of words; `extra` a sequence of flags (not one string,
+    which would be split into letters)."""
+    if cc is not None and (isinstance(cc, str) and not cc.strip()
+                           or not isinstance(cc, str) and not all(isinstance(w, str) for w in items("cc", cc))):
+        raise InvalidInputError(f"cc must be None, a compiler command or a list of its words, got {shown(cc)}")
+    if not all(isinstance(f, str) for f in items("extra", extra)):
+        raise InvalidInputError(f"extra must be a sequence of compiler flags (strings), got {shown(extra)}")
+
+
 def load_folder(folder: str | Path, cc=None, extra: Sequence[str] = ()):
     """Compile a generated folder into a private temporary folder and load it: a `CompiledArm`,
     or for the ``recursive`` form (no ``opc_inputs``; ``opc_recursive_control``) an
     `opcount.recursive_codegen.RecursiveLibrary`, which is built with the default compiler."""
-    folder = Path(folder)
-    declarations = _declarations(folder, cc) if (folder / "opcount_arm.h").is_file() else None
+    folder = path_argument("folder", folder)
+    if not (folder / "opcount_arm.h").is_file():
+        raise InvalidInputError(f"folder {folder} holds no generated controllers (no opcount_arm.h): "
+                                f"give a folder written by opcount generate")
+    _check_build_options(cc, extra)
+    declarations = _declarations(folder, cc)
     if declarations is not None and "opc_inputs" not in declarations:
         if "opc_recursive_control" not in declarations:
             raise InvalidInputError(f"{folder}/opcount_arm.h declares no opc_inputs: not generated controllers")
@@ -416,6 +441,11 @@ def load_generated(code, cc=None, extra: Sequence[str] = (), part: str = "all", 
 
     `extra_files` (name -> C text) are written beside the generated files and compiled with the
     part (e.g. a simulation's plant.c); `extra_cdef` declares their functions to cffi."""
+    if not isinstance(getattr(code, "files", None), Mapping):  # a GeneratedCode (not imported: it needs sympy)
+        raise InvalidInputError(f"code must be a GeneratedCode (from opcount.codegen.perjoint.generate), "
+                                f"got {type(code).__name__} {shown(code)}")
+    _check_build_options(cc, extra)
+    optional_callable("progress", progress)
     extra_files = dict(extra_files or {})
     sources = part_sources(code, part)
     if sources is not None:

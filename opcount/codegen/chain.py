@@ -27,10 +27,11 @@ from __future__ import annotations
 from collections.abc import Callable, Iterable
 
 from ..analysis.analyze import check_cost_weights
+from ..arguments import optional_callable, text
 from ..counting.ops import OpCount, dag_count
 from ..dynamics.chain_functions import bias_program, mass_matrix_outputs, mass_matrix_program
 from ..dynamics.spatial import derive_chain
-from ..errors import InvalidInputError
+from ..errors import InvalidInputError, shown
 from ..model.chain import Chain
 from ..version import __version__
 from .modelnotes import chain_header_lines
@@ -88,8 +89,11 @@ def generate_chain(
     """
     if not isinstance(chain, Chain):
         raise InvalidInputError(f"generate_chain needs a Chain, got {type(chain).__name__}")
-    if form not in CHAIN_FORMS:
-        raise InvalidInputError(f"form {form!r} is not generated for chains; choose from {', '.join(CHAIN_FORMS)}")
+    if not isinstance(form, str) or form not in CHAIN_FORMS:
+        raise InvalidInputError(f"form {shown(form)} is not generated for chains; choose from {', '.join(CHAIN_FORMS)}")
+    text("command", command, optional=True)
+    text("source", source, optional=True)
+    optional_callable("progress", progress)
     if form == "recursive":
         return generate_recursive(chain, add_cost, mul_cost, command, progress, numeric_inertia=numeric_inertia,
                                   symbolic_geometry=symbolic_geometry, snap=snap, source=source)

@@ -37,6 +37,7 @@ from types import MappingProxyType
 import sympy as sp
 
 from ..analysis.analyze import check_cost_weights
+from ..arguments import naming, optional_callable, text
 from ..counting.ops import OpCount, dag_count
 from ..counting.recursive import RecursiveScheme, Step, recursive_scheme, recursive_scheme_of
 from ..dynamics.newton_euler import ArmSymbols
@@ -208,6 +209,9 @@ def generate_recursive(dof: int | Chain, add_cost: float | int = 1, mul_cost: fl
     source : str, optional
         A chain only: how `opcount analyze` names the model (``--urdf ur5.urdf --tip tool0``).
     """
+    text("command", command, optional=True)
+    text("source", source, optional=True)
+    optional_callable("progress", progress)
     model_notes = tuple(f"model: {note}" for note in dof.notes) if isinstance(dof, Chain) else ()
     if isinstance(dof, Chain):
         add_cost, mul_cost = check_cost_weights(add_cost, mul_cost)
@@ -216,7 +220,8 @@ def generate_recursive(dof: int | Chain, add_cost: float | int = 1, mul_cost: fl
         if numeric_inertia or symbolic_geometry or source is not None:
             raise InvalidInputError("numeric_inertia, symbolic_geometry and source apply to a Chain, "
                                     "not the planar arm")
-        dof = check_dof(dof)
+        with naming("dof"):
+            dof = check_dof(dof)
         add_cost, mul_cost = check_cost_weights(add_cost, mul_cost)
         spec = _planar_model(dof, command)
     scheme, parameters = spec.scheme, spec.parameters

@@ -25,7 +25,9 @@ from numbers import Real
 
 import sympy as sp
 
+from ..arguments import instance, text, whole
 from ..dynamics.program import Program, Quantity
+from ..errors import InvalidInputError, shown
 
 __all__ = [
     "OpCount",
@@ -47,10 +49,21 @@ class OpCount:
     mults: int = 0
     divs: int = 0
 
+    def __post_init__(self) -> None:
+        # Built in every counting loop: plain ints >= 0 pass at the cost of three type tests.
+        if type(self.adds) is int and type(self.mults) is int and type(self.divs) is int \
+                and self.adds >= 0 and self.mults >= 0 and self.divs >= 0:
+            return
+        for name in ("adds", "mults", "divs"):  # numpy integers become ints; anything else is refused
+            object.__setattr__(self, name, whole(f"OpCount {name}", getattr(self, name), minimum=0))
+
     def __add__(self, other: OpCount) -> OpCount:
+        if not isinstance(other, OpCount):
+            raise InvalidInputError(f"an OpCount adds only to an OpCount, got {type(other).__name__} {shown(other)}")
         return OpCount(self.adds + other.adds, self.mults + other.mults, self.divs + other.divs)
 
     def __mul__(self, k: int) -> OpCount:
+        k = whole("OpCount multiplier k", k, minimum=0)  # counts stay exact ints
         return OpCount(self.adds * k, self.mults * k, self.divs * k)
 
     __rmul__ = __mul__
@@ -61,7 +74,10 @@ class OpCount:
         return self.adds + self.mults + self.divs
 
     def cost(self, add_cost: Real = 1, mul_cost: Real = 4) -> Real:
-        """Weighted cost; a division is priced as a multiplication."""
+        """Weighted cost; a division is priced as a multiplication (weights as `analyze` takes them)."""
+        if type(add_cost) not in (int, float) or type(mul_cost) not in (int, float):  # the usual ones pass
+            add_cost = _weight("add_cost", add_cost)
+            mul_cost = _weight("mul_cost", mul_cost)
         return weighted_cost(self.adds, add_cost) + weighted_cost(self.mults + self.divs, mul_cost)
 
 
@@ -74,6 +90,13 @@ def weighted_cost(count: int, weight: Real) -> Real:
     return count * weight
 
 
+def _weight(name: str, value) -> Real:
+    # Exact weights (int, Fraction) stay exact; anything that is not a real number is refused.
+    if isinstance(value, bool) or not isinstance(value, Real):
+        raise InvalidInputError(f"{name} must be a number, got {shown(value)}")
+    return value
+
+
 @dataclass(frozen=True)
 class ControllerCount:
     """Operations of one controller under a form."""
@@ -82,6 +105,12 @@ class ControllerCount:
     ops: OpCount
     trig: int  # distinct sin/cos evaluations
     sign: int = 0  # distinct sign(qd_i) inputs (Coulomb friction), free like trig
+
+    def __post_init__(self) -> None:
+        text("ControllerCount label", self.label)
+        instance("ControllerCount ops", self.ops, OpCount)
+        object.__setattr__(self, "trig", whole("ControllerCount trig", self.trig, minimum=0))
+        object.__setattr__(self, "sign", whole("ControllerCount sign", self.sign, minimum=0))
 
 
 

@@ -35,6 +35,7 @@ import numpy as np
 import sympy as sp
 from sympy.printing.pycode import pycode
 
+from ..arguments import flag, instance, optional_callable
 from ..dynamics.newton_euler import derive_program
 from ..dynamics.program import Program, Quantity
 from ..dynamics.signals import signals_of
@@ -175,6 +176,9 @@ def recursive_scheme_of(program: Program, control_law: bool = False, forward_roo
         If a step would need a scalar its neighbour does not have (the split would
         not be a chain recursion). A Newton-Euler program never does.
     """
+    instance("program", program, Program, "from derive_program or derive_chain(...).program")
+    control_law, relay = flag("control_law", control_law), flag("relay", relay)
+    optional_callable("forward_roots", forward_roots)
     dof = program.dof
     signals = signals_of(program)
     forward_q, backward_q = [], []

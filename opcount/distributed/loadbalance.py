@@ -48,12 +48,13 @@ import numpy as np
 import pandas as pd
 import sympy as sp
 
+from ..arguments import flag, real
 from ..counting.ops import dag_count
 from ..dynamics.program import Quantity
-from ..errors import InvalidInputError
+from ..errors import InvalidInputError, shown
 from ..quiet import captured_fds
 from .communication import SegmentSpec, build_plan, check_topology, communication_plan
-from .timing import TimingModel, TimingResult, time_form, time_plan
+from .timing import TimingModel, TimingResult, time_form, time_plan, timing_model
 from .workload import Workload, workload
 
 __all__ = ["OBJECTIVES", "MILP_MAX_DOF", "MILP_NODE_LIMIT", "Balance", "balance", "sweep_candidates", "list_candidates",
@@ -715,10 +716,12 @@ def balance(arm: int | Workload, model: TimingModel | None = None, topology: str
     """
     work = workload(arm, control_law)
     dof, control_law = work.dof, work.control_law
-    model = model or TimingModel()
+    model = timing_model(model)
     check_topology(topology)
-    if objective not in OBJECTIVES:
-        raise InvalidInputError(f"unknown objective {objective!r}; choose from {', '.join(OBJECTIVES)}")
+    exact = None if exact is None else flag("exact", exact)
+    time_limit = real("time_limit", time_limit, positive=True)
+    if not isinstance(objective, str) or objective not in OBJECTIVES:
+        raise InvalidInputError(f"unknown objective {shown(objective)}; choose from {', '.join(OBJECTIVES)}")
     label = f"balanced-{objective}"
     priced: list[tuple[str, TimingResult, tuple | None]] = []
     for form in ("cse", "recursive", "central"):

@@ -10,12 +10,13 @@ from numbers import Real
 import pandas as pd
 
 from ..analysis.analyze import ModelInfo
+from ..arguments import flag, items, naming, optional_callable, real
 from ..dynamics.programs import PAPER_FORMS
 from ..errors import InvalidInputError
 from ..model.chain import Chain
 from .communication import check_topology
 from .loadbalance import balance as run_balance
-from .timing import TimingModel, TimingResult, time_form
+from .timing import TimingModel, TimingResult, time_form, timing_model
 from .workload import Workload, workload
 
 __all__ = ["TimingComparison", "compare_timing", "timing_sweep"]
@@ -100,9 +101,12 @@ def compare_timing(arm: int | Workload | Chain, model: TimingModel | None = None
     bound. `progress`, if given, wraps the list of schemes to time (a progress bar).
     """
     work = workload(arm, control_law, **chain_options)
-    model = model or TimingModel()
+    model = timing_model(model)
     check_topology(topology)
-    forms = work.forms if forms is None else tuple(forms)
+    balance, progress = flag("balance", balance), optional_callable("progress", progress)
+    exact = None if exact is None else flag("exact", exact)
+    time_limit = real("time_limit", time_limit, positive=True)
+    forms = work.forms if forms is None else items("forms", forms)
     if not forms:
         raise InvalidInputError("no forms to compare")
     for f in forms:
@@ -135,9 +139,14 @@ def timing_sweep(arm: int | Workload | Chain, hop_latencies: Sequence[Real], mod
     given, wraps the iterable of hop latencies (a progress bar).
     """
     work = workload(arm, control_law, **chain_options)
-    model = model or TimingModel()
+    model = timing_model(model)
+    check_topology(topology)
+    optional_callable("progress", progress)
+    values = list(items("hop_latencies", hop_latencies))
+    with naming("hop_latencies"):
+        for h in values:  # every value checked before the first run
+            model.replace(hop_latency=h)
     rows = []
-    values = list(hop_latencies)
     for h in (progress(values) if progress else values):
         c = compare_timing(work, model.replace(hop_latency=h), topology, forms, balance=balance, exact=False)
         rows += [{"hop_latency": c.model.hop_latency, "form": r.form, "latency": r.latency, "period": r.period}

@@ -26,6 +26,7 @@ from numbers import Real
 import pandas as pd
 
 from ..analysis.analyze import check_cost_weight, check_cost_weights
+from ..arguments import instance, text
 from ..counting.forms import FORMS, PAPER_FORMS
 from .communication import Plan, Task, communication_plan
 from .workload import Workload, workload
@@ -37,6 +38,7 @@ __all__ = [
     "task_graph",
     "time_plan",
     "time_form",
+    "timing_model",
     "CORRECT_FORMS",
 ]
 
@@ -283,6 +285,11 @@ def _resource_label(res: tuple) -> str:
     return "bus"
 
 
+def timing_model(model: TimingModel | None) -> TimingModel:
+    """`model`, or the default `TimingModel()` for None; anything else is refused (naming `model`)."""
+    return TimingModel() if model is None else instance("model", model, TimingModel)
+
+
 def time_plan(plan: Plan, model: TimingModel, label: str = "",
               controller_costs: Sequence[Real] | None = None) -> TimingResult:
     """Latency, period and critical path of `plan` under `model`.
@@ -290,6 +297,9 @@ def time_plan(plan: Plan, model: TimingModel, label: str = "",
     `controller_costs` (cost units per controller, for eta_d) defaults to the summed
     cost of each node's compute tasks.
     """
+    instance("plan", plan, Plan, "from communication_plan or build_plan")
+    instance("model", model, TimingModel)
+    text("label", label)
     graph = task_graph(plan, model)
     latency, path = graph.longest_path()
     busy: dict[tuple, Real] = {("cpu", k): 0 for k in range(1, plan.dof + 1)}
@@ -317,7 +327,7 @@ def time_form(arm: int | Workload, form: str, model: TimingModel | None = None, 
     >>> r.latency, r.period, r.rounds
     (203, 72, 4)
     """
-    model = model or TimingModel()
+    model = timing_model(model)
     work = workload(arm, control_law)
     plan = communication_plan(work, form, topology)
     costs = [c.ops.cost(model.add_cost, model.mul_cost) for c in work.controller_counts(form)]

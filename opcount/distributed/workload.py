@@ -19,7 +19,10 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from functools import lru_cache
 
+import numpy as np
+
 from ..analysis.analyze import ModelInfo, model_info
+from ..arguments import flag, instance, naming
 from ..counting.forms import (
     CHAIN_FORMS,
     FORMS,
@@ -34,8 +37,8 @@ from ..dynamics.newton_euler import derive_program
 from ..dynamics.program import Program
 from ..dynamics.programs import PAPER_FORMS, check_form
 from ..dynamics.signals import Signals, signals_of
-from ..dynamics.spatial import derive_chain
-from ..errors import InvalidInputError
+from ..dynamics.spatial import check_snap, derive_chain
+from ..errors import InvalidInputError, shown
 from ..model.arm import check_dof
 from ..model.chain import Chain, chain_label
 
@@ -130,18 +133,30 @@ class Workload:
         return program_counts(self.program, form, self.sign_inputs)
 
 
-@lru_cache(maxsize=16)
 def planar_workload(dof: int, control_law: bool = False) -> Workload:
     """The planar `dof`-R arm's workload (its correct Newton-Euler program)."""
-    dof = check_dof(dof)
-    return Workload(dof, bool(control_law), Signals(dof))
+    with naming("dof"):
+        dof = check_dof(dof)
+    return _planar_workload(dof, flag("control_law", control_law))
 
 
 @lru_cache(maxsize=16)
+def _planar_workload(dof: int, control_law: bool) -> Workload:
+    return Workload(dof, control_law, Signals(dof))
+
+
 def chain_workload(chain: Chain, control_law: bool = False, *, numeric_inertia: bool = False,
                    symbolic_geometry: bool = False, snap: float = 1e-9) -> Workload:
     """A serial chain's workload: its customized spatial Newton-Euler program
     (`opcount.dynamics.spatial.derive_chain`, same keywords)."""
+    instance("chain", chain, Chain)
+    return _chain_workload(chain, flag("control_law", control_law), flag("numeric_inertia", numeric_inertia),
+                           flag("symbolic_geometry", symbolic_geometry), check_snap(snap))
+
+
+@lru_cache(maxsize=16)
+def _chain_workload(chain: Chain, control_law: bool, numeric_inertia: bool, symbolic_geometry: bool,
+                    snap: float) -> Workload:
     d = derive_chain(chain, control_law=control_law, numeric_inertia=numeric_inertia,
                      symbolic_geometry=symbolic_geometry, snap=snap)
     info = model_info(chain, numeric_inertia, symbolic_geometry, snap, d.max_snap)
@@ -153,6 +168,7 @@ def workload(arm, control_law: bool = False, **chain_options) -> Workload:
     """`arm` as a `Workload`: an int is the planar arm's N, a `Chain` is derived with
     `chain_options` (see `chain_workload`), a `Workload` is returned as it is (it fixes its
     control law: asking for the control law of an inverse-dynamics workload is an error)."""
+    control_law = flag("control_law", control_law)
     if isinstance(arm, Workload):
         if chain_options:
             raise InvalidInputError("derivation options apply to a Chain, not to a derived workload")
@@ -163,4 +179,8 @@ def workload(arm, control_law: bool = False, **chain_options) -> Workload:
         return chain_workload(arm, control_law, **chain_options)
     if chain_options:
         raise InvalidInputError("numeric_inertia, symbolic_geometry and snap apply to a Chain, not the planar arm")
-    return planar_workload(check_dof(arm), control_law)
+    if isinstance(arm, (bool, np.bool_)) or not isinstance(arm, (int, np.integer)):
+        raise InvalidInputError(f"arm must be the planar arm's N (a whole number), a Chain or a Workload, "
+                                f"got {shown(arm)}")
+    with naming("arm"):
+        return planar_workload(check_dof(arm), control_law)

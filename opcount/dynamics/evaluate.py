@@ -14,8 +14,9 @@ from functools import lru_cache
 import numpy as np
 from sympy.printing.pycode import PythonCodePrinter
 
-from ..errors import InvalidInputError
-from ..model.arm import check_vector
+from ..arguments import finite_result, instance, real
+from ..errors import InvalidInputError, shown
+from ..model.arm import PlanarArm, check_vector
 from ..model.chain import Chain
 from .newton_euler import ArmSymbols
 from .program import Program
@@ -74,34 +75,39 @@ def inverse_dynamics(arm, q, qd, qdd, form: str = "tree", gravity: float | None 
     `arm` may also be a general serial `Chain`: its customized spatial program is evaluated
     (`opcount.dynamics.spatial.chain_inverse_dynamics`; `form` and `gravity` do not apply).
     """
+    instance("arm", arm, (PlanarArm, Chain))
     if isinstance(arm, Chain):
-        if gravity is not None or form not in ("tree", "cse", "central", "recursive"):
-            raise InvalidInputError("for a Chain, inverse_dynamics takes no gravity override and no paper form")
+        if gravity is not None or not isinstance(form, str) or form not in ("tree", "cse", "central", "recursive"):
+            raise InvalidInputError("for a Chain, inverse_dynamics takes no gravity override and no paper form, "
+                                    f"got form={shown(form)}, gravity={shown(gravity)}")
         return chain_inverse_dynamics(arm, q, qd, qdd)
     n = arm.dof
     f = compile_program(form_program(n, form))
-    g = arm.gravity if gravity is None else gravity
-    return np.array(
+    g = arm.gravity if gravity is None else real("gravity", gravity)
+    tau = np.array(
         f(_vec("q", q, n), _vec("qd", qd, n), _vec("qdd", qdd, n), list(arm.masses), list(arm.lengths), g)
     )
+    return finite_result("the torques", tau, "masses, lengths, gravity, qd or qdd")
 
 
 def control_torques(arm, q, qd, q_des, qd_des, qdd_des, kp, kv, form: str = "tree") -> np.ndarray:
     """The model-based control law of Eq. 4 for every joint, from the program of `form`."""
-    n = arm.dof
+    n = instance("arm", arm, PlanarArm).dof
     f = compile_program(form_program(n, form, control_law=True))
     args = [_vec(k, v, n) for k, v in
             dict(q=q, qd=qd, q_des=q_des, qd_des=qd_des, qdd_des=qdd_des, kp=kp, kv=kv).items()]
-    return np.array(f(*args, list(arm.masses), list(arm.lengths), arm.gravity))
+    tau = np.array(f(*args, list(arm.masses), list(arm.lengths), arm.gravity))
+    return finite_result("the torques", tau, "the arm's masses and lengths, qd, the desired motion or the gains")
 
 
 def mass_matrix(arm, q) -> np.ndarray:
     """M(q), column j = inverse dynamics with unit acceleration j, no velocity, no gravity."""
-    n = arm.dof
+    n = instance("arm", arm, PlanarArm).dof
     zeros = np.zeros(n)
     return np.column_stack([inverse_dynamics(arm, q, zeros, np.eye(n)[j], gravity=0.0) for j in range(n)])
 
 
 def bias_torques(arm, q, qd) -> np.ndarray:
     """C(q, qd) + G(q): inverse dynamics with zero acceleration."""
+    instance("arm", arm, PlanarArm)
     return inverse_dynamics(arm, q, qd, np.zeros(arm.dof))

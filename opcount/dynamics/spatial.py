@@ -49,6 +49,7 @@ from functools import lru_cache
 import numpy as np
 import sympy as sp
 
+from ..arguments import finite_result, flag, instance
 from ..errors import InvalidInputError
 from ..model.arm import check_vector
 from ..model.chain import INERTIAL_NAMES, Chain
@@ -60,6 +61,7 @@ __all__ = [
     "ChainDerivation",
     "derive_chain",
     "derive_chain_program",
+    "check_snap",
     "chain_inverse_dynamics",
     "inertial_symbols",
 ]
@@ -184,7 +186,6 @@ class _JointRotation:
         return out
 
 
-@lru_cache(maxsize=64)
 def derive_chain(
     chain: Chain,
     *,
@@ -214,8 +215,21 @@ def derive_chain(
     """
     if not isinstance(chain, Chain):
         raise InvalidInputError(f"derive_chain needs a Chain, got {type(chain).__name__}")
-    if not (isinstance(snap, (int, float)) and 0 <= snap < 0.5 and math.isfinite(snap)):
+    # checked before the cache sees them: control_law="no" would be a true, and a new entry
+    return _derived_chain(chain, flag("control_law", control_law), flag("numeric_inertia", numeric_inertia),
+                          flag("symbolic_geometry", symbolic_geometry), check_snap(snap))
+
+
+def check_snap(snap: float) -> float:
+    """The snapping tolerance as a float in [0, 0.5), else `InvalidInputError`."""
+    if isinstance(snap, bool) or not (isinstance(snap, (int, float)) and 0 <= snap < 0.5 and math.isfinite(snap)):
         raise InvalidInputError(f"snap must be a number in [0, 0.5), got {snap!r}")
+    return float(snap)
+
+
+@lru_cache(maxsize=64)
+def _derived_chain(chain: Chain, control_law: bool, numeric_inertia: bool, symbolic_geometry: bool,
+                   snap: float) -> ChainDerivation:
     n = chain.dof
     S = ArmSymbols(n)
     num = _Snapper(snap)
@@ -413,7 +427,7 @@ def chain_inverse_dynamics(chain: Chain, q, qd, qdd, *, numeric_inertia: bool = 
     Coulomb friction uses sign(qd_i) (0 at rest).
     """
 
-    n = chain.dof
+    n = instance("chain", chain, Chain).dof
     q, qd, qdd = (np.array(check_vector(name, x, n)) for name, x in (("q", q), ("qd", qd), ("qdd", qdd)))
     d = derive_chain(chain, numeric_inertia=numeric_inertia)
     S = ArmSymbols(n)
@@ -425,4 +439,5 @@ def chain_inverse_dynamics(chain: Chain, q, qd, qdd, *, numeric_inertia: bool = 
         values[S.s[k]] = math.sin(q[k])
         values[S.c[k]] = math.cos(q[k])
         values[_sgn(k + 1)] = float(np.sign(qd[k]))
-    return evaluate_program(d.program, values)
+    return finite_result("the torques", evaluate_program(d.program, values),
+                         "the chain's inertial parameters, qd or qdd")

@@ -22,6 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..arguments import naming, path_argument, real
 from ..errors import InvalidInputError, shown
 from .numbers import finite_floats
 from .tomlfile import read_toml
@@ -58,15 +59,15 @@ def check_dof(dof: object) -> int:
 
 
 def _positive_finite(name: str, values: Sequence[float]) -> tuple[float, ...]:
-    if isinstance(values, (str, bytes)) or not isinstance(values, Iterable):
-        raise InvalidInputError(f"{ {'mass': 'masses'}.get(name, name + 's')} must be a sequence of numbers, "
-                                f"got {shown(values)}")
+    plural = {'mass': 'masses'}.get(name, name + 's')
+    if isinstance(values, (str, bytes, dict)) or not isinstance(values, Iterable):
+        raise InvalidInputError(f"{plural} must be a sequence of numbers, got {shown(values)}")
 
     def bad(k, v, x=None) -> str:
-        return f"{name} of link {k} must be positive and finite, got {v!r}"
+        return f"{plural}: {name} of link {k} must be positive and finite, got {shown(v)}"
 
-    return tuple(finite_floats(values, lambda k, v: f"{name} of link {k} is not a number: {shown(v)}", bad,
-                               (lambda x: x > 0, bad)))
+    return tuple(finite_floats(values, lambda k, v: f"{plural}: {name} of link {k} is not a number: {shown(v)}",
+                               bad, (lambda x: x > 0, bad)))
 
 
 @dataclass(frozen=True)
@@ -94,9 +95,9 @@ class PlanarArm:
             raise InvalidInputError(
                 f"need one length per mass: got {len(masses)} masses and {len(lengths)} lengths"
             )
-        check_dof(len(masses))
-        (g,) = finite_floats([self.gravity], lambda k, v: f"gravity is not a number: {shown(v)}",
-                             lambda k, v: f"gravity must be finite, got {v!r}")
+        with naming("masses"):
+            check_dof(len(masses))
+        g = real("gravity", self.gravity)
         object.__setattr__(self, "masses", masses)
         object.__setattr__(self, "lengths", lengths)
         object.__setattr__(self, "gravity", g)
@@ -108,7 +109,8 @@ class PlanarArm:
 
 def default_arm(dof: int) -> PlanarArm:
     """The paper's 3R arm for N = 3; otherwise 10 kg per link and lengths 5, 6, 5, 5, 6, 5, ... m."""
-    dof = check_dof(dof)
+    with naming("dof"):
+        dof = check_dof(dof)
     return PlanarArm(
         masses=(10.0,) * dof,
         lengths=tuple(PAPER_LENGTHS[k % 3] for k in range(dof)),
@@ -125,6 +127,7 @@ def load_params(path: str | Path) -> PlanarArm:
         lengths = [5, 6, 5]
         gravity = 9.81
     """
+    path_argument("path", path)
     data = read_toml(path, "parameter file")
     path = Path(path)
     unknown = set(data) - {"masses", "lengths", "gravity"}

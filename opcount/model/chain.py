@@ -20,6 +20,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..arguments import items, text
 from ..errors import InvalidInputError, shown
 from .arm import PlanarArm
 from .numbers import finite_floats
@@ -48,6 +49,8 @@ _INERTIA_TOL = 1e-9
 def _floats(what: str, value, shape: tuple[int, ...], *rules) -> np.ndarray:
     """`value` as a finite float array of `shape`; `rules` as in `finite_floats`, per entry."""
     try:
+        if np.asarray(value).dtype.kind not in "iufO":  # text ("1"), booleans, complex: not numbers here
+            raise TypeError
         arr = np.asarray(value, dtype=float)
     except (TypeError, ValueError, OverflowError):
         raise InvalidInputError(f"{what} must be numbers of shape {shape}, got {shown(value)}") from None
@@ -118,10 +121,12 @@ class Joint:
     armature: float = 0.0
 
     def __post_init__(self) -> None:
-        name = str(self.name)
-        if self.kind not in ("R", "P"):
+        name = text("joint name", self.name)
+        if not isinstance(self.kind, str) or self.kind not in ("R", "P"):
             raise InvalidInputError(f"joint {name}: kind must be 'R' or 'P', got {shown(self.kind)}")
         axis = _floats(f"joint {name}: axis", self.axis, (3,))
+        if np.abs(axis).max() > 2:  # not a unit vector, and its norm could overflow
+            raise InvalidInputError(f"joint {name}: axis must be a unit vector, got {shown(axis.tolist())}")
         norm = float(np.linalg.norm(axis))
         if abs(norm - 1.0) > _AXIS_TOL:
             raise InvalidInputError(f"joint {name}: axis must be a unit vector, got norm {norm:.9g}")
@@ -130,7 +135,7 @@ class Joint:
             raise InvalidInputError(f"joint {name}: rotation is not a proper orthonormal matrix")
         trans = _floats(f"joint {name}: translation", self.translation, (3,))
         mass = float(_floats(f"joint {name}: mass", self.mass, (), _at_least_zero(f"joint {name}: mass")))
-        com = _floats(f"joint {name}: centre of mass", self.com, (3,))
+        com = _floats(f"joint {name}: com (centre of mass)", self.com, (3,))
         inertia = _floats(f"joint {name}: inertia", self.inertia, (3, 3))
         check_inertia(f"joint {name}: inertia", inertia)
         friction = {}
@@ -183,18 +188,22 @@ class Chain:
     notes: tuple[str, ...] = field(default=(), compare=False)
 
     def __post_init__(self) -> None:
-        joints = tuple(self.joints)
+        name = text("chain name", self.name)
+        joints = items(f"chain {name}: joints", self.joints)
         if not joints:
-            raise InvalidInputError(f"chain {self.name}: needs at least one joint")
+            raise InvalidInputError(f"chain {name}: joints: needs at least one joint")
         if not all(isinstance(j, Joint) for j in joints):
-            raise InvalidInputError(f"chain {self.name}: joints must be Joint objects")
+            bad = next(j for j in joints if not isinstance(j, Joint))
+            raise InvalidInputError(f"chain {name}: joints must be Joint objects, got {shown(bad)}")
         names = [j.name for j in joints]
         if len(set(names)) != len(names):
-            raise InvalidInputError(f"chain {self.name}: joint names repeat: {names}")
+            raise InvalidInputError(f"chain {name}: joint names repeat: {names}")
+        notes = items(f"chain {name}: notes", self.notes)
+        for note in notes:
+            text(f"chain {name}: each of notes", note)
         object.__setattr__(self, "joints", joints)
-        object.__setattr__(self, "gravity", _tup(_floats(f"chain {self.name}: gravity", self.gravity, (3,))))
-        object.__setattr__(self, "name", str(self.name))
-        object.__setattr__(self, "notes", tuple(str(n) for n in self.notes))
+        object.__setattr__(self, "gravity", _tup(_floats(f"chain {name}: gravity", self.gravity, (3,))))
+        object.__setattr__(self, "notes", notes)
 
     @property
     def dof(self) -> int:

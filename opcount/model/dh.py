@@ -35,6 +35,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..arguments import text
 from ..errors import InvalidInputError, shown
 from .chain import STANDARD_GRAVITY_VECTOR, Chain, Joint, rot_x, rot_z
 from .tomlfile import read_toml
@@ -87,10 +88,11 @@ def chain_from_dh(
     -------
     Chain
     """
-    if convention not in CONVENTIONS:
+    if not isinstance(convention, str) or convention not in CONVENTIONS:
         raise InvalidInputError(f"unknown DH convention {shown(convention)}; choose from {CONVENTIONS}")
     if isinstance(rows, (str, bytes, Mapping)) or not isinstance(rows, Sequence) or not rows:
-        raise InvalidInputError("DH table must be a non-empty list of rows")
+        raise InvalidInputError(f"DH table (rows) must be a non-empty list of rows, got {shown(rows)}")
+    text("name", name)
     parsed, notes = [], []
     for k, row in enumerate(rows, start=1):
         where = f"DH row {k}"

@@ -7,10 +7,12 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 
-from ..errors import InvalidInputError
+from ..arguments import items, naming
+from ..errors import InvalidInputError, shown
 from .arm import check_dof
 from .chain import Chain, Joint
 from .dh import chain_from_dh
+from .numbers import finite_floats
 
 __all__ = ["FAMILIES", "planar_inertia_family", "spatial_family", "family_chain"]
 
@@ -26,8 +28,11 @@ def planar_inertia_family(n: int, lengths: Sequence[float] | None = None) -> Cha
     so that no inertial parameter is zero; gravity is along -y.
     """
 
-    n = check_dof(n)
-    lengths = [1.0] * n if lengths is None else [float(x) for x in lengths]
+    with naming("n"):
+        n = check_dof(n)
+    lengths = [1.0] * n if lengths is None else list(finite_floats(
+        items("lengths", lengths), lambda k, v: f"lengths: entry {k} is not a number: {shown(v)}",
+        lambda k, v: f"lengths: entry {k} is not finite: {shown(v)}"))
     if len(lengths) != n:
         raise InvalidInputError(f"need {n} lengths, got {len(lengths)}")
     joints = [
@@ -47,7 +52,8 @@ def spatial_family(n: int) -> Chain:
     both an offset and a length; each link has full generic inertial parameters.
     Gravity is (0, 0, -9.81).
     """
-    n = check_dof(n)
+    with naming("n"):
+        n = check_dof(n)
     rows = []
     for k in range(n):
         alpha = 0.0 if k == 0 else (math.pi / 2 if k % 2 else -math.pi / 2)
@@ -71,6 +77,7 @@ FAMILIES = {"planar-inertia": planar_inertia_family, "spatial": spatial_family}
 
 def family_chain(name: str, n: int) -> Chain:
     """The `n`-joint member of family `name`."""
-    if name not in FAMILIES:
-        raise InvalidInputError(f"unknown family {name!r}; choose from {', '.join(FAMILIES)}")
-    return FAMILIES[name](n)
+    if not isinstance(name, str) or name not in FAMILIES:
+        raise InvalidInputError(f"unknown family name {shown(name)}; choose from {', '.join(FAMILIES)}")
+    with naming("n"):
+        return FAMILIES[name](n)

@@ -10,6 +10,8 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Iterable
 
+import numpy as np
+
 from ..errors import InvalidInputError
 
 __all__ = ["finite_floats"]
@@ -22,7 +24,7 @@ def finite_floats(values: Iterable, not_number: Message, not_finite: Message,
     """Every entry of `values` as a finite float.
 
     Entries are checked in order, the first bad one raising: `not_number(k, v)` is the message
-    for entry k (1-based) `v` that float() refuses, `not_finite(k, v)` for a NaN or infinity.
+    for entry k (1-based) `v` that float() refuses (text and booleans too: ``"10"`` is not a number), `not_finite(k, v)` for a NaN or infinity.
     Each rule ``(accept, message)`` then holds for every entry: ``accept(x)`` false raises
     ``message(k, v, x)``.
 
@@ -33,6 +35,8 @@ def finite_floats(values: Iterable, not_number: Message, not_finite: Message,
     out = []
     for k, v in enumerate(values, start=1):
         try:
+            if isinstance(v, (str, bytes, bool, np.bool_)):  # float("10") and float(True) would pass
+                raise TypeError
             x = float(v)
         except (TypeError, ValueError, OverflowError):
             raise InvalidInputError(not_number(k, v)) from None

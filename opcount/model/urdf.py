@@ -29,6 +29,7 @@ from pathlib import Path
 import numpy as np
 from lxml import etree
 
+from ..arguments import flag, text
 from ..errors import InvalidInputError, shown
 from .chain import STANDARD_GRAVITY_VECTOR, Chain, Joint
 
@@ -171,6 +172,8 @@ def chain_from_urdf(
         raise InvalidInputError(f"URDF file: no file name given ({path!r})")
     if off_chain not in ("lock", "drop"):
         raise InvalidInputError(f"off_chain must be 'lock' or 'drop', got {shown(off_chain)}")
+    base, tip = text("base", base, optional=True), text("tip", tip, optional=True)
+    friction = flag("friction", friction)
     path = Path(path)
     robot = _read_robot(path)
     links = {link.name: link for link in robot.links}

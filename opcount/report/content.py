@@ -16,6 +16,7 @@ from collections.abc import Callable, Iterable
 from ..analysis.analyze import AnalysisResult, analyze
 from ..analysis.costfit import fit_sweep
 from ..analysis.sweep import sweep
+from ..arguments import naming, optional_callable
 from ..counting.terms import repeated_terms
 from ..distributed.schedules import timing_sweep
 from ..distributed.timing import TimingModel
@@ -318,7 +319,9 @@ def build_report(dof: int = 3, progress: Callable[[Iterable, int, str], Iterable
     Report
         Its ``files`` hold the figures as PNG bytes, named as its `Figure` entries say.
     """
-    dof = check_dof(dof)
+    with naming("dof"):
+        dof = check_dof(dof)
+    optional_callable("progress", progress)
     state: dict = {}
     forms = ("paper", "paper-terms", *CORRECT_FORMS)
 

@@ -15,8 +15,9 @@ import stat
 import tempfile
 from pathlib import Path
 
+from ..arguments import flag, instance, path_argument
 from ..codegen.perjoint import check_output_folder
-from ..errors import InvalidInputError
+from ..errors import InvalidInputError, shown
 from .document import Report
 from .render import DOCUMENT_NAMES, REPORT_FORMATS, render
 
@@ -30,13 +31,16 @@ def check_report_folder(out, force: bool = False) -> Path:
 
 def report_files(report: Report, fmt: str) -> dict[str, bytes]:
     """Relative path -> contents of every file of the report in `fmt`."""
-    if fmt not in REPORT_FORMATS:
-        raise InvalidInputError(f"unknown report format {fmt!r}; choose from {', '.join(REPORT_FORMATS)}")
+    instance("report", report, Report, "from opcount.report.build_report")
+    if not isinstance(fmt, str) or fmt not in REPORT_FORMATS:
+        raise InvalidInputError(f"unknown report format (fmt) {shown(fmt)}; choose from {', '.join(REPORT_FORMATS)}")
     return {DOCUMENT_NAMES[fmt]: render(report, fmt).encode("utf-8"), **report.files}
 
 
 def write_report(report: Report, out, fmt: str = "markdown", force: bool = False) -> Path:
     """Write `report` as `fmt` into folder `out`; returns the document's path."""
+    path_argument("out", out)
+    force = flag("force", force)
     files = report_files(report, fmt)
     path = check_output_folder(out, force)
     try:

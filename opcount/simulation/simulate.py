@@ -38,12 +38,14 @@ import operator
 from collections import deque
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field, replace
+from numbers import Real
 
 import numpy as np
 import pandas as pd
 
 from ..analysis.analyze import check_cost_weight
-from ..errors import InvalidInputError
+from ..arguments import flag, items, naming, optional_callable
+from ..errors import InvalidInputError, shown
 from ..model.arm import PlanarArm
 from ..model.chain import Chain
 from .chain import CHAIN_CONTROLLERS
@@ -264,9 +266,9 @@ class Timing:
                   "add_cost": check_cost_weight("add cost", self.add_cost),
                   "mul_cost": check_cost_weight("mul cost", self.mul_cost)}
         if self.ts is not None:
-            fields["ts"] = _time("sampling period T_s", self.ts, positive=True)
+            fields["ts"] = _time("ts (sampling period T_s)", self.ts, positive=True)
         if self.td is not None:
-            fields["td"] = _time("delay T_d", self.td)
+            fields["td"] = _time("td (delay T_d)", self.td)
         for name, value in fields.items():
             object.__setattr__(self, name, value)
 
@@ -630,8 +632,9 @@ def simulate(scenario: Scenario, controllers: Sequence[str] = CONTROLLERS, timin
     """
     import time
 
+    comparisons = flag("comparisons", comparisons)
     controllers, plant_step, divergence_limit = _check_inputs(scenario, controllers, timing, plant_step, backend,
-                                                              divergence_limit)
+                                                              divergence_limit, progress)
     arm = scenario.arm
     timings, steps, pid_gains = _check_all(scenario, controllers, timing, plant_step)
     if isinstance(arm, Chain):
@@ -668,7 +671,7 @@ def simulate(scenario: Scenario, controllers: Sequence[str] = CONTROLLERS, timin
     return replace(result, notes=tuple(notes) + _comparison_notes(result)) if comparisons else result
 
 
-def _check_inputs(scenario, controllers, timing, plant_step, backend, divergence_limit) -> tuple:
+def _check_inputs(scenario, controllers, timing, plant_step, backend, divergence_limit, progress=None) -> tuple:
     """The arguments of `simulate` and the sweep, checked: returns the controllers' names as a
     tuple (a single name may be a string), the plant step and the divergence limit as floats."""
     if not isinstance(scenario, Scenario):
@@ -677,12 +680,11 @@ def _check_inputs(scenario, controllers, timing, plant_step, backend, divergence
         raise InvalidInputError(f"timing must be a Timing, got {timing!r}")
     if not isinstance(backend, str) or backend not in BACKENDS:
         raise InvalidInputError(f"unknown backend {backend!r}; choose from {', '.join(BACKENDS)}")
-    try:
-        limit = float(divergence_limit)
-    except (TypeError, ValueError):
-        limit = math.nan
-    if not limit > 0:
-        raise InvalidInputError(f"divergence limit must be a number > 0, got {divergence_limit!r}")
+    # a number > 0; infinity is allowed (never stop a run as diverged)
+    limit = float(divergence_limit) if isinstance(divergence_limit, Real) else math.nan
+    if isinstance(divergence_limit, bool) or not limit > 0:
+        raise InvalidInputError(f"divergence_limit must be a number > 0, got {shown(divergence_limit)}")
+    optional_callable("progress", progress)
     try:
         names = (controllers,) if isinstance(controllers, str) else tuple(controllers)
     except TypeError:
@@ -728,7 +730,7 @@ def _check_all(scenario: Scenario, controllers: Sequence[str], timing: Timing, p
             raise InvalidInputError(f"controller {name!r} is not available for a chain (the planar arm's only); "
                                     f"choose from {', '.join(CHAIN_CONTROLLERS)}")
         if name not in CONTROLLERS + EXTRA_CONTROLLERS:
-            raise InvalidInputError(f"unknown controller {name!r}; choose from "
+            raise InvalidInputError(f"controllers: unknown controller {shown(name)}; choose from "
                                     f"{', '.join(CONTROLLERS + EXTRA_CONTROLLERS)}")
     plant_step = _time("plant step", plant_step, positive=True)
     q0 = scenario.initial_state()[:scenario.arm.dof]
@@ -896,13 +898,11 @@ def sweep_time_per_unit(scenario: Scenario, values: Sequence[float], controllers
     the delay is what is swept), keeping only the error figures (all joints together). Every value's
     timing and work is checked before the first run; `progress` gets one bar per run."""
     controllers, plant_step, divergence_limit = _check_inputs(scenario, controllers, timing, plant_step, backend,
-                                                              divergence_limit)
+                                                              divergence_limit, progress)
     if timing.td is not None:
         raise InvalidInputError("a time-per-unit sweep varies T_d: do not fix T_d as well")
-    try:
-        values = tuple(_time("time per unit", v, positive=True) for v in values)
-    except TypeError:
-        raise InvalidInputError(f"time per unit values must be a sequence of numbers, got {values!r}") from None
+    with naming("values"):  # time per unit values
+        values = tuple(_time("time per unit", v, positive=True) for v in items("values", values))
     if not values:
         raise InvalidInputError("time per unit values: none given")
     rows, notes = [], []

@@ -19,7 +19,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..arguments import naming
 from ..errors import InvalidInputError
+from ..model.arm import check_dof
 from ..model.numbers import finite_floats
 
 __all__ = [
@@ -117,6 +119,8 @@ class SinusoidalTrajectory:
 def default_trajectory(dof: int, amplitude=DEFAULT_AMPLITUDE, frequency=DEFAULT_FREQUENCY,
                        phase=DEFAULT_PHASE, offset=DEFAULT_OFFSET) -> SinusoidalTrajectory:
     """The documented default sinusoid for every joint; each argument may be one value or N."""
+    with naming("dof"):
+        dof = check_dof(dof)
     return SinusoidalTrajectory(
         per_joint("amplitude", amplitude, dof), per_joint("frequency", frequency, dof),
         per_joint("phase", phase, dof), per_joint("offset", offset, dof),
