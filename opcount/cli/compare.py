@@ -5,8 +5,8 @@ from __future__ import annotations
 import click
 
 from ..analysis.analyze import check_cost_weight
-from ..arguments import number_from_text
 from ..analysis.comparison import compare_forms
+from ..arguments import number_from_text
 from ..counting.forms import FORMS
 from ..errors import InvalidInputError
 from ..export import check_distinct_outputs

@@ -57,7 +57,8 @@ import pandas as pd
 import sympy as sp
 
 from ..analysis.analyze import check_cost_weights
-from ..arguments import flag, naming, optional_callable, text
+from ..arguments import flag, naming, optional_callable
+from ..arguments import text as text_argument
 from ..atomic import replace_folder
 from ..counting.forms import FORM_NOTES, controller_counts, form_program
 from ..counting.ops import OpCount, count_ops, dag_count
@@ -454,7 +455,7 @@ def generate(
     check_generated_form(form)
     add_cost, mul_cost = check_cost_weights(add_cost, mul_cost)
     bake_params = flag("bake_params", bake_params)
-    text("command", command, optional=True)
+    text_argument("command", command, optional=True)
     optional_callable("progress", progress)
     if arm is not None and not isinstance(arm, PlanarArm):
         raise InvalidInputError(f"arm must be a PlanarArm, got {type(arm).__name__}")

@@ -37,7 +37,8 @@ from types import MappingProxyType
 import sympy as sp
 
 from ..analysis.analyze import check_cost_weights
-from ..arguments import naming, optional_callable, text
+from ..arguments import naming, optional_callable
+from ..arguments import text as text_argument
 from ..counting.ops import OpCount, dag_count
 from ..counting.recursive import RecursiveScheme, Step, recursive_scheme, recursive_scheme_of
 from ..dynamics.newton_euler import ArmSymbols
@@ -209,8 +210,8 @@ def generate_recursive(dof: int | Chain, add_cost: float | int = 1, mul_cost: fl
     source : str, optional
         A chain only: how `opcount analyze` names the model (``--urdf ur5.urdf --tip tool0``).
     """
-    text("command", command, optional=True)
-    text("source", source, optional=True)
+    text_argument("command", command, optional=True)
+    text_argument("source", source, optional=True)
     optional_callable("progress", progress)
     model_notes = tuple(f"model: {note}" for note in dof.notes) if isinstance(dof, Chain) else ()
     if isinstance(dof, Chain):

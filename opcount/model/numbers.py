@@ -24,7 +24,8 @@ def finite_floats(values: Iterable, not_number: Message, not_finite: Message,
     """Every entry of `values` as a finite float.
 
     Entries are checked in order, the first bad one raising: `not_number(k, v)` is the message
-    for entry k (1-based) `v` that float() refuses (text and booleans too: ``"10"`` is not a number), `not_finite(k, v)` for a NaN or infinity.
+    for entry k (1-based) `v` that float() refuses (text and booleans too: ``"10"`` is not a
+    number), `not_finite(k, v)` for a NaN or infinity.
     Each rule ``(accept, message)`` then holds for every entry: ``accept(x)`` false raises
     ``message(k, v, x)``.
 

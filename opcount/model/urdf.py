@@ -169,7 +169,7 @@ def chain_from_urdf(
         says what was merged, dropped or assumed.
     """
     if not isinstance(path, (str, os.PathLike)) or not str(path).strip():
-        raise InvalidInputError(f"URDF file: no file name given ({path!r})")
+        raise InvalidInputError(f"URDF file: no file name given (path={path!r})")
     if off_chain not in ("lock", "drop"):
         raise InvalidInputError(f"off_chain must be 'lock' or 'drop', got {shown(off_chain)}")
     base, tip = text("base", base, optional=True), text("tip", tip, optional=True)
