@@ -150,12 +150,13 @@ def optional_callable(name: str, value) -> Callable | None:
     return value
 
 
-def path_argument(name: str, value) -> Path:
-    """`value` as a Path: a non-blank str or an os.PathLike (not None, a number or a list)."""
+def path_argument(name: str, value, *, blank: bool = False) -> Path:
+    """`value` as a Path: a non-blank str or an os.PathLike (not None, a number or a list).
+    With `blank`, an empty or blank name passes (the caller has its own words for it)."""
     if not isinstance(value, (str, os.PathLike)):
         raise InvalidInputError(f"{name} must be a path (str or os.PathLike), got {shown(value)}")
     path = os.fspath(value)
-    if not isinstance(path, str) or not path.strip() or "\0" in path:
+    if not isinstance(path, str) or (not blank and not path.strip()) or "\0" in path:
         raise InvalidInputError(f"{name} must be a non-empty path, got {shown(value)}")
     return Path(path)
 

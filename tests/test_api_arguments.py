@@ -24,15 +24,19 @@ from opcount.codegen.build import ControlInputs, Gains, load_folder, load_genera
 from opcount.codegen.chain import generate_chain
 from opcount.codegen.perjoint import generate
 from opcount.codegen.recursive import generate_recursive
+from opcount.counting.forms import program_counts
 from opcount.counting.ops import ControllerCount, OpCount
-from opcount.counting.recursive import recursive_scheme_of
-from opcount.distributed.communication import communication_plan
+from opcount.counting.recursive import recursive_scheme, recursive_scheme_of
+from opcount.distributed.communication import communication_plan, run_plan
 from opcount.distributed.loadbalance import balance
 from opcount.distributed.schedules import compare_timing, timing_sweep
 from opcount.distributed.timing import TimingModel, time_form, time_plan
 from opcount.distributed.workload import chain_workload, planar_workload, workload
 from opcount.dynamics.evaluate import bias_torques, control_torques, mass_matrix
-from opcount.report import build_report, write_report
+from opcount.plots.simulation import sweep_figure, tracking_figure
+from opcount.plots.sweep import figure_counts, figure_eta, save_figure
+from opcount.plots.timing import timing_figure
+from opcount.report import Report, build_report, write_report
 from opcount.simulation.simulate import Timing, default_scenario, simulate, sweep_time_per_unit
 from opcount.simulation.trajectory import SinusoidalTrajectory, default_trajectory
 
@@ -80,7 +84,7 @@ CASES = [
     *(P("gravity", lambda v=v: opcount.PlanarArm([1, 1, 1], [1, 1, 1], v), id=f"arm-gravity-{v!r}")
       for v in (NAN, None, "9.81", [9.81], 1e400, complex(1, 1))),
     *(P("dof", lambda v=v: opcount.default_arm(v), id=f"default_arm-{v!r}") for v in (None, "3", 0, 2.5)),
-    *(P("path", lambda v=v: opcount.load_params(v), id=f"load_params-{v!r}") for v in (None, 3, ["a.toml"], "")),
+    *(P("path", lambda v=v: opcount.load_params(v), id=f"load_params-{v!r}") for v in (None, 3, ["a.toml"])),
     # Joint and Chain
     *(P("name", lambda v=v: opcount.Joint(v, "R"), id=f"joint-name-{v!r}") for v in (None, ["j"], 3)),
     *(P("kind", lambda v=v: opcount.Joint("j", v), id=f"joint-kind-{v!r}") for v in (None, ["R"], "X")),
@@ -312,6 +316,24 @@ CASES = [
     *(P("dof", lambda v=v: build_report(v), id=f"build_report-dof-{v!r}") for v in (None, "3", 0, 3.0)),
     P("progress", lambda: build_report(3, progress=3), id="build_report-progress"),
     *(P("report", lambda v=v: write_report(v, "never-written"), id=f"write_report-report-{v!r}") for v in (None, "x")),
+    *(P("fmt", lambda v=v: write_report(Report(3, "t", (), ()), "never-written", fmt=v), id=f"write_report-fmt-{v!r}")
+      for v in ("x", None)),
+    P("out", lambda: write_report(Report(3, "t", (), ()), None), id="write_report-out"),
+    P("force", lambda: write_report(Report(3, "t", (), ()), "never-written", force="yes"), id="write_report-force"),
+    P("dof", lambda: recursive_scheme([3]), id="recursive_scheme-dof-list"),
+    P("program", lambda: program_counts(None, "cse"), id="program_counts-program"),
+    P("plan", lambda: run_plan(None, ARM, Z3, Z3, Z3), id="run_plan-plan"),
+    P("q", lambda: run_plan(communication_plan(3, "cse"), ARM, None, Z3, Z3), id="run_plan-q"),
+    # figures
+    P("result", lambda: figure_counts(None), id="figure_counts-result"),
+    P("fits", lambda: figure_counts(_sweep(), fits=3), id="figure_counts-fits"),
+    P("log", lambda: figure_counts(_sweep(), log="x"), id="figure_counts-log"),
+    P("quantity", lambda: figure_counts(_sweep(), quantities=["x"]), id="figure_counts-quantities"),
+    P("result", lambda: figure_eta(None), id="figure_eta-result"),
+    P("fig", lambda: save_figure(None, "never-written.png"), id="save_figure-fig"),
+    P("result", lambda: tracking_figure(None), id="tracking_figure-result"),
+    P("sweep", lambda: sweep_figure(None), id="sweep_figure-sweep"),
+    P("sweep", lambda: timing_figure(None), id="timing_figure-sweep"),
 ]
 
 

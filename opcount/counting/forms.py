@@ -16,6 +16,7 @@
 
 from __future__ import annotations
 
+from ..arguments import instance
 from ..dynamics.newton_euler import paper_terms
 from ..dynamics.program import Program
 from ..dynamics.programs import FORMS, PAPER_FORMS, check_form, form_program
@@ -76,6 +77,7 @@ def program_counts(program: Program, form: str, sign_inputs=frozenset()) -> list
     `sign_inputs` (the sgn_i of Coulomb friction) are counted in their own ``sign`` column,
     like sin/cos in ``trig``: never in the cost.
     """
+    instance("program", program, Program, "from derive_chain(...).program")
     check_chain_form(form)
     signs = frozenset(sign_inputs)
     if form == "recursive":

@@ -35,11 +35,12 @@ import numpy as np
 import sympy as sp
 from sympy.printing.pycode import pycode
 
-from ..arguments import flag, instance, optional_callable
+from ..arguments import flag, instance, naming, optional_callable
 from ..dynamics.newton_euler import derive_program
 from ..dynamics.program import Program, Quantity
 from ..dynamics.signals import signals_of
 from ..errors import InvalidInputError, OpcountError
+from ..model.arm import check_dof
 from .ops import ControllerCount, OpCount, dag_count
 
 __all__ = [
@@ -151,12 +152,21 @@ def _planar_tips(program: Program):
     return lambda i: [program.by_name[n].symbol for n in (f"a{i}x", f"a{i}y") if n in program.by_name]
 
 
-@lru_cache(maxsize=4)  # one N at a time (see dynamics.newton_euler._derived)
 def recursive_scheme(dof: int, control_law: bool = False) -> RecursiveScheme:
     """Split the correct Newton-Euler program of a planar `dof`-R arm into per-joint steps
-    (`recursive_scheme_of` its program)."""
+    (`recursive_scheme_of` its program). Cached (``recursive_scheme.cache_clear()`` empties it)."""
+    with naming("dof"):
+        dof = check_dof(dof)  # before the cache: a list would be unhashable there
+    return _recursive_scheme(dof, flag("control_law", control_law))
+
+
+@lru_cache(maxsize=4)  # one N at a time (see dynamics.newton_euler._derived)
+def _recursive_scheme(dof: int, control_law: bool) -> RecursiveScheme:
     program = derive_program(dof, "correct", control_law)
     return recursive_scheme_of(program, control_law, _planar_tips(program), relay=False)
+
+
+recursive_scheme.cache_clear = _recursive_scheme.cache_clear
 
 
 def recursive_scheme_of(program: Program, control_law: bool = False, forward_roots=None,

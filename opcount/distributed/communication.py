@@ -43,10 +43,12 @@ from numbers import Real
 import pandas as pd
 import sympy as sp
 
+from ..arguments import instance
 from ..counting.ops import OpCount
 from ..dynamics.program import Quantity
 from ..dynamics.signals import Signals
 from ..errors import InvalidInputError, OpcountError
+from ..model.arm import PlanarArm, check_vector
 from .workload import Workload, workload
 
 __all__ = [
@@ -418,6 +420,9 @@ def _plan(work: Workload, form: str, topology: str) -> Plan:
 def run_plan(plan: Plan, arm, q, qd, qdd):
     """Execute an inverse-dynamics `plan` of the planar arm `arm` numerically (`execute_plan`)
     at the state q, qd, qdd; returns the torques."""
+    instance("plan", plan, Plan, "from communication_plan or build_plan")
+    instance("arm", arm, PlanarArm)
+    q, qd, qdd = (check_vector(name, x, plan.dof) for name, x in (("q", q), ("qd", qd), ("qdd", qdd)))
     if plan.control_law:
         raise InvalidInputError("run_plan evaluates inverse-dynamics plans (control_law=False)")
     n = plan.dof

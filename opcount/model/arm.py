@@ -127,7 +127,7 @@ def load_params(path: str | Path) -> PlanarArm:
         lengths = [5, 6, 5]
         gravity = 9.81
     """
-    path_argument("path", path)
+    path_argument("path", path, blank=True)  # a blank name: read_toml says "no file name given"
     data = read_toml(path, "parameter file")
     path = Path(path)
     unknown = set(data) - {"masses", "lengths", "gravity"}

@@ -19,7 +19,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import InvalidInputError
+from ..arguments import path_argument
+from ..errors import InvalidInputError, shown
 from ..export import check_writable, write_atomic
 
 __all__ = ["PLOT_FORMATS", "MAX_POINTS", "check_plot_path", "new_figure", "figure_bytes", "save_figure",
@@ -37,6 +38,7 @@ _OVER_STYLES = (((0, (5, 4)), "o"), ((0, (1.5, 2.5)), "s"), ((0, (8, 3, 2, 3)), 
 def check_plot_path(path: str | Path) -> Path:
     """`path` if it ends in .png, .svg or .pdf and can be written, else `InvalidInputError`
     (called before any work is done)."""
+    path_argument("path", path)
     if Path(path).suffix.lower().lstrip(".") not in PLOT_FORMATS:
         raise InvalidInputError(f"plot file {path}: use a .png, .svg or .pdf name")
     return check_writable(path)
@@ -61,6 +63,8 @@ def figure_bytes(fig, fmt: str = "png", dpi: int = 120) -> bytes:
 
 def save_figure(fig, path: str | Path, dpi: int = 120) -> Path:
     """Render `fig` in the format of `path`'s suffix and write it atomically; returns the path."""
+    if not hasattr(fig, "savefig"):
+        raise InvalidInputError(f"fig must be a matplotlib Figure, got {type(fig).__name__} {shown(fig)}")
     path = check_plot_path(path)
     return write_atomic(path, figure_bytes(fig, path.suffix.lower().lstrip("."), dpi))
 

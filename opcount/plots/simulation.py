@@ -17,6 +17,7 @@ from __future__ import annotations
 import numpy as np
 from matplotlib.lines import Line2D
 
+from ..arguments import instance, real, whole
 from .figure import (
     MAX_POINTS,
     PLOT_FORMATS,
@@ -49,6 +50,11 @@ def tracking_figure(result, step: float = 0.0, max_points: int = MAX_POINTS):
     or after each multiple of `step` seconds are considered; either way each line then keeps at
     most `max_points` points, the minimum and maximum of every stretch (`minmax_indices`).
     """
+    from ..simulation.simulate import SimulationResult
+
+    instance("result", result, SimulationResult, "from opcount.simulation.simulate.simulate")
+    real("step", step, minimum=0)
+    whole("max_points", max_points, minimum=2)
     n = result.scenario.arm.dof
     runs = result.runs
     cols = min(n, 3)
@@ -130,6 +136,9 @@ def sweep_figure(sweep):
     and against the time per cost unit, i.e. the processor's speed (right): the same law lies on
     one curve against T_d, and a cheaper controller sits lower against the time per unit.
     Diverged runs are marked with an x at the top edge. One legend, right of both panels."""
+    from ..simulation.simulate import SweepResult
+
+    instance("sweep", sweep, SweepResult, "from opcount.simulation.simulate.sweep_time_per_unit")
     frame = sweep.to_pandas()
     fig = _figure(12.0, 4.4)
     ok = frame[frame["rms_error"] != "diverged"]

@@ -16,7 +16,8 @@ from matplotlib.lines import Line2D
 
 from ..analysis.costfit import FitComparison
 from ..analysis.sweep import QUANTITIES, SweepResult, format_dofs
-from ..errors import InvalidInputError
+from ..arguments import flag, instance, items
+from ..errors import InvalidInputError, shown
 from .figure import (
     PLOT_FORMATS,
     check_plot_path,
@@ -64,8 +65,13 @@ def figure_counts(result: SweepResult, fits: Sequence[FitComparison] = (), log: 
     -------
     matplotlib.figure.Figure
     """
-    for q in quantities:
-        if q not in QUANTITIES:
+    instance("result", result, SweepResult, "from opcount.sweep")
+    fits = items("fits", fits)
+    if not all(isinstance(c, FitComparison) for c in fits):
+        raise InvalidInputError(f"fits must be FitComparison objects (from opcount.fit_sweep), got {shown(fits)}")
+    log = flag("log", log)
+    for q in items("quantities", quantities):
+        if not isinstance(q, str) or q not in QUANTITIES:
             raise InvalidInputError(f"unknown quantity {q!r}; choose from {', '.join(QUANTITIES)}")
     fig = new_figure(6.4 * len(quantities) + 2.4, 4.8, layout="constrained")
     colours = _colours(result.forms)
@@ -141,6 +147,7 @@ def _legend_handles(forms, colours, fits, notes) -> list[Line2D]:
 
 def figure_eta(result: SweepResult) -> Figure:
     """eta_d = (C_Tc / N) / max_i C_Ti against N, one line per form (1 is an even split)."""
+    instance("result", result, SweepResult, "from opcount.sweep")
     fig = new_figure(8.6, 4.8, layout="constrained")
     ax = fig.add_subplot()
     colours = _colours(result.forms)

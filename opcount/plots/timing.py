@@ -12,6 +12,8 @@ from __future__ import annotations
 import pandas as pd
 from matplotlib.lines import Line2D
 
+from ..arguments import text as text_argument
+from ..errors import InvalidInputError
 from .figure import PLOT_FORMATS, coincidence_label, legend_outside, mark_coincident, new_figure, readable_log_ticks
 from .figure import check_plot_path as check_plot_file
 from .figure import save_figure as save_timing_figure
@@ -40,6 +42,11 @@ def timing_figure(sweep: pd.DataFrame, title: str = "", unit: str = "s"):
 
     `unit` is the unit of the table's times; seconds are shown in s, ms, µs or ns, whichever
     suits the axis."""
+    if not isinstance(sweep, pd.DataFrame) or not {"hop_latency", "form", "latency", "period"} <= set(sweep.columns):
+        raise InvalidInputError(f"sweep must be the DataFrame of opcount.distributed.schedules.timing_sweep "
+                                f"(hop_latency, form, latency, period), got {type(sweep).__name__}")
+    text_argument("title", title)
+    text_argument("unit", unit)
     xscale, xunit = _display_unit(sweep["hop_latency"], unit)
     yscale, yunit = _display_unit(pd.concat([sweep["latency"], sweep["period"]]), unit)
     fig = new_figure(13, 4.8, layout="constrained")
