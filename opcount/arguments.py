@@ -161,10 +161,11 @@ def path_argument(name: str, value, *, blank: bool = False) -> Path:
     return Path(path)
 
 
-def items(name: str, value) -> tuple:
-    """`value` as a tuple: any iterable but text, bytes and mappings (a str is not a list of names)."""
+def items(name: str, value, what: str = "a sequence") -> tuple:
+    """`value` as a tuple: any iterable but text, bytes and mappings (a str is not a list of names);
+    `what` words what it should have been."""
     if isinstance(value, (str, bytes, dict)) or not isinstance(value, Iterable):
-        raise InvalidInputError(f"{name} must be a sequence, got {shown(value)}")
+        raise InvalidInputError(f"{name} must be {what}, got {shown(value)}")
     return tuple(value)
 
 

@@ -594,7 +594,9 @@ def test_api_bad_arguments_raise_invalid_input(call, message):
 
 
 def test_api_timing_values_are_checked_numbers():
-    t = Timing(time_per_unit="2e-6", ts=1e-3, add_cost=1.0)
+    t = Timing(time_per_unit=2e-6, ts=1e-3, add_cost=1.0)
+    with pytest.raises(InvalidInputError, match="time per unit must be a number, got '2e-6'"):
+        Timing(time_per_unit="2e-6")  # text is not a number in the API (issue 18); the CLI converts its options
     assert t.time_per_unit == 2e-6 and t.ts == 1e-3 and t.add_cost == 1 and isinstance(t.add_cost, int)
     assert Timing(add_cost=0, mul_cost=0, td=1e-3).add_cost == 0  # weights of 0 are fine with T_d fixed
     assert simulate(default_scenario(duration=0.01), "pid", Timing(ts=1e-3)).runs[0].controller == "pid"
