@@ -175,7 +175,7 @@ def finite_result(what: str, values, cause: str):
     `cause` names the arguments that can make it so."""
     arr = np.asarray(values, dtype=float)
     if not np.isfinite(arr).all():
-        raise InvalidInputError(f"{what} overflow a float (|x| > 1.8e308) for these arguments: {cause} too "
+        raise InvalidInputError(f"{what} would overflow a float (|x| > 1.8e308) for these arguments: {cause} too "
                                 f"large; use smaller values or units")
     return values
 

@@ -306,6 +306,13 @@ CASES = [
     P("part", lambda: load_generated(generate(1), part="x"), id="load_generated-part"),
     *(P("kp", lambda v=v: Gains(v, [1, 1]), id=f"Gains-kp-{v!r}") for v in (None, "x", [1, NAN])),
     P("kv", lambda: Gains([1, 1], None), id="Gains-kv"),
+    P("arm", lambda: _compiled().inverse_dynamics(None, Z2, Z2, Z2), id="CompiledArm-inverse_dynamics-arm"),
+    P("q", lambda: _compiled().inverse_dynamics(ARM2, Z3, Z2, Z2), id="CompiledArm-inverse_dynamics-q"),
+    P("gains", lambda: _compiled().central_control(ARM2, None, ControlInputs(Z2, Z2, Z2, Z2, Z2)),
+      id="CompiledArm-central_control-gains"),
+    P("inputs", lambda: _compiled().central_control(ARM2, Gains(Z2, Z2), "x"), id="CompiledArm-central_control-inputs"),
+    P("joint", lambda: _compiled().joint_control(3, ARM2, Gains(Z2, Z2), ControlInputs(Z2, Z2, Z2, Z2, Z2)),
+      id="CompiledArm-joint_control-joint"),
     P("q", lambda: ControlInputs(None, [0], [0], [0], [0]), id="ControlInputs-q"),
     P("qd", lambda: ControlInputs([0], "x", [0], [0], [0]), id="ControlInputs-qd"),
     P("qdd_des", lambda: ControlInputs([0], [0], [0], [0], [NAN]), id="ControlInputs-qdd_des"),
@@ -369,6 +376,15 @@ def test_invalid_input_is_a_value_error_and_a_type_error():
 
 
 HUGE = opcount.PlanarArm([1e200] * 3, [1e200] * 3)
+HUGE2, ARM2 = opcount.PlanarArm([1e200] * 2, [1e200] * 2), opcount.PlanarArm([10, 10], [5, 6])
+_LIBRARY: list = []
+
+
+def _compiled():
+    """The generated 2R controllers, compiled once for the overflow cases (gcc)."""
+    if not _LIBRARY:
+        _LIBRARY.append(load_generated(generate(2)))
+    return _LIBRARY[0]
 
 OVERFLOWS = [
     P(lambda: opcount.inverse_dynamics(HUGE, Z3, Z3, Z3), id="inverse_dynamics-huge-arm"),
@@ -380,6 +396,11 @@ OVERFLOWS = [
     P(lambda: control_torques(ARM, Z3, Z3, [1e10] * 3, Z3, Z3, [1e300] * 3, Z3), id="control_torques-huge-gains"),
     P(lambda: opcount.chain_inverse_dynamics(CHAIN, Z2, [1e200] * 2, Z2), id="chain_inverse_dynamics-huge-rates"),
     P(lambda: opcount.inverse_dynamics(CHAIN, Z2, [1e200] * 2, Z2), id="chain-inverse_dynamics-huge-rates"),
+    P(lambda: _compiled().inverse_dynamics(HUGE2, Z2, Z2, Z2), id="compiled-inverse_dynamics-huge-arm"),
+    P(lambda: _compiled().central_control(ARM2, Gains([1e300] * 2, [0, 0]), ControlInputs(Z2, Z2, [1e10] * 2, Z2, Z2)),
+      id="compiled-central_control-huge-gains"),
+    P(lambda: _compiled().joint_control(1, HUGE2, Gains(Z2, Z2), ControlInputs(Z2, Z2, Z2, Z2, Z2)),
+      id="compiled-joint_control-huge-arm"),
 ]
 
 

@@ -55,7 +55,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..arguments import items, optional_callable, path_argument
+from ..arguments import finite_result, instance, items, optional_callable, path_argument, real
 from ..errors import InvalidInputError, OpcountError, shown
 from ..model.arm import check_vector
 
@@ -256,6 +256,9 @@ class ControlInputs:
                                     "the same count")
 
 
+_CAUSE = "the arm's masses and lengths, the rates, accelerations or gains"
+
+
 class CompiledArm:
     """A loaded library of generated controllers (see the module docstring)."""
 
@@ -294,15 +297,20 @@ class CompiledArm:
         return check_vector(name, x, self.dof)
 
     def _params(self, arm):
+        if not all(hasattr(arm, a) for a in ("masses", "lengths", "gravity")):  # duck-typed: see the module
+            raise InvalidInputError(f"arm must be a PlanarArm (masses, lengths, gravity), got "
+                                    f"{type(arm).__name__} {shown(arm)}")
         return self.ffi.new("opc_arm_params *", {
             "m": self._vec("masses", arm.masses), "l": self._vec("lengths", arm.lengths),
-            "g": float(arm.gravity),
+            "g": real("arm gravity", arm.gravity),
         })
 
     def _gains(self, gains: Gains):
+        instance("gains", gains, Gains)
         return self.ffi.new("opc_gains *", {"kp": self._vec("kp", gains.kp), "kv": self._vec("kv", gains.kv)})
 
     def _inputs(self, inputs: ControlInputs):
+        instance("inputs", inputs, ControlInputs)
         return self.ffi.new("opc_inputs *", {
             name: self._vec(name, getattr(inputs, name)) for name in ("q", "qd", "q_des", "qd_des", "qdd_des")
         })
@@ -313,13 +321,13 @@ class CompiledArm:
         self.lib.opc_inverse_dynamics(
             self._params(arm), self._vec("q", q), self._vec("qd", qd), self._vec("qdd", qdd), tau
         )
-        return np.frombuffer(self.ffi.buffer(tau), dtype=float).copy()
+        return finite_result("the torques", np.frombuffer(self.ffi.buffer(tau), dtype=float).copy(), _CAUSE)
 
     def central_control(self, arm, gains: Gains, inputs: ControlInputs) -> np.ndarray:
         """All torques of Eq. 4 by the compiled ``opc_central_control``."""
         tau = self.ffi.new("double[]", self.dof)
         self.lib.opc_central_control(self._params(arm), self._gains(gains), self._inputs(inputs), tau)
-        return np.frombuffer(self.ffi.buffer(tau), dtype=float).copy()
+        return finite_result("the torques", np.frombuffer(self.ffi.buffer(tau), dtype=float).copy(), _CAUSE)
 
     def joint_control(self, i: int, arm, gains: Gains, inputs: ControlInputs) -> float:
         """tau_i of Eq. 4 by the compiled ``opc_joint_<i>_control`` (i = 1..N)."""
@@ -329,12 +337,13 @@ class CompiledArm:
             k = None
         if k is None or not 1 <= k <= self.dof:
             raise InvalidInputError(f"joint must be 1..{self.dof}, got {i!r}")
-        return float(self.joint_functions[k - 1](self._params(arm), self._gains(gains), self._inputs(inputs)))
+        tau = float(self.joint_functions[k - 1](self._params(arm), self._gains(gains), self._inputs(inputs)))
+        return finite_result("the torque", tau, _CAUSE)
 
     def joint_controls(self, arm, gains: Gains, inputs: ControlInputs) -> np.ndarray:
         """Every joint controller's torque, each from its own function."""
         p, k, x = self._params(arm), self._gains(gains), self._inputs(inputs)
-        return np.array([float(f(p, k, x)) for f in self.joint_functions])
+        return finite_result("the torques", np.array([float(f(p, k, x)) for f in self.joint_functions]), _CAUSE)
 
 
 class RecursiveLibrary:

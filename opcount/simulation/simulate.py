@@ -902,7 +902,8 @@ def sweep_time_per_unit(scenario: Scenario, values: Sequence[float], controllers
     if timing.td is not None:
         raise InvalidInputError("a time-per-unit sweep varies T_d: do not fix T_d as well")
     with naming("values"):  # time per unit values
-        values = tuple(_time("time per unit", v, positive=True) for v in items("values", values, "a sequence of numbers"))
+        values = tuple(_time("time per unit", v, positive=True)
+                       for v in items("values", values, "a sequence of numbers"))
     if not values:
         raise InvalidInputError("time per unit values: none given")
     rows, notes = [], []
