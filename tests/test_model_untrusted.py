@@ -427,7 +427,7 @@ def test_a_toml_file_growing_past_the_limit_is_read_only_to_the_limit(tmp_path):
 
 
 @pytest.mark.parametrize("kwargs, words", [
-    (dict(com=(1e300, 1e300, 0.0)), "centre of mass: 1e+300 is beyond the limit"),
+    (dict(com=(1e300, 1e300, 0.0)), "centre of mass): 1e+300 is beyond the limit"),
     (dict(mass=1e300), "mass: 1e+300 is beyond"),
     (dict(axis=(1e300, 0.0, 0.0)), "axis: 1e+300 is beyond"),
     (dict(translation=(0.0, float("inf"), 0.0)), "translation has a NaN or infinite entry"),

@@ -6,6 +6,7 @@ import click
 
 from ..analysis.analyze import check_cost_weight
 from ..analysis.comparison import compare_forms
+from ..arguments import number_from_text
 from ..counting.forms import FORMS
 from ..errors import InvalidInputError
 from ..export import check_distinct_outputs
@@ -87,7 +88,8 @@ def _seconds(param, value):
     if value is None:
         return None
     try:
-        return check_cost_weight(param.name.replace("_", " "), value)
+        name = param.name.replace("_", " ")
+        return check_cost_weight(name, number_from_text(name, value))
     except InvalidInputError as exc:
         raise click.BadParameter(str(exc), param=param) from None
 

@@ -55,7 +55,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import InvalidInputError, OpcountError
+from ..arguments import finite_result, instance, items, optional_callable, path_argument, real
+from ..errors import InvalidInputError, OpcountError, shown
 from ..model.arm import check_vector
 
 __all__ = [
@@ -258,6 +259,19 @@ class ControlInputs:
     qd_des: Sequence[float]
     qdd_des: Sequence[float]
 
+    def __post_init__(self) -> None:
+        # one finite number per joint, the same count in each; stored as tuples (a call checks the count)
+        for name in ("q", "qd", "q_des", "qd_des", "qdd_des"):
+            value = getattr(self, name)
+            n = len(value) if hasattr(value, "__len__") and not isinstance(value, (str, bytes)) else 0
+            object.__setattr__(self, name, tuple(check_vector(name, value, max(n, 1))))
+        if len({len(getattr(self, name)) for name in ("q", "qd", "q_des", "qd_des", "qdd_des")}) != 1:
+            raise InvalidInputError("q, qd, q_des, qd_des and qdd_des must have one entry per joint each, "
+                                    "the same count")
+
+
+_CAUSE = "the arm's masses and lengths, the rates, accelerations or gains"
+
 
 class CompiledArm:
     """A loaded library of generated controllers (see the module docstring)."""
@@ -295,15 +309,20 @@ class CompiledArm:
         return check_vector(name, x, self.dof)
 
     def _params(self, arm):
+        if not all(hasattr(arm, a) for a in ("masses", "lengths", "gravity")):  # duck-typed: see the module
+            raise InvalidInputError(f"arm must be a PlanarArm (masses, lengths, gravity), got "
+                                    f"{type(arm).__name__} {shown(arm)}")
         return self.ffi.new("opc_arm_params *", {
             "m": self._vec("masses", arm.masses), "l": self._vec("lengths", arm.lengths),
-            "g": float(arm.gravity),
+            "g": real("arm gravity", arm.gravity),
         })
 
     def _gains(self, gains: Gains):
+        instance("gains", gains, Gains)
         return self.ffi.new("opc_gains *", {"kp": self._vec("kp", gains.kp), "kv": self._vec("kv", gains.kv)})
 
     def _inputs(self, inputs: ControlInputs):
+        instance("inputs", inputs, ControlInputs)
         return self.ffi.new("opc_inputs *", {
             name: self._vec(name, getattr(inputs, name)) for name in ("q", "qd", "q_des", "qd_des", "qdd_des")
         })
@@ -314,13 +333,13 @@ class CompiledArm:
         self.lib.opc_inverse_dynamics(
             self._params(arm), self._vec("q", q), self._vec("qd", qd), self._vec("qdd", qdd), tau
         )
-        return np.frombuffer(self.ffi.buffer(tau), dtype=float).copy()
+        return finite_result("the torques", np.frombuffer(self.ffi.buffer(tau), dtype=float).copy(), _CAUSE)
 
     def central_control(self, arm, gains: Gains, inputs: ControlInputs) -> np.ndarray:
         """All torques of Eq. 4 by the compiled ``opc_central_control``."""
         tau = self.ffi.new("double[]", self.dof)
         self.lib.opc_central_control(self._params(arm), self._gains(gains), self._inputs(inputs), tau)
-        return np.frombuffer(self.ffi.buffer(tau), dtype=float).copy()
+        return finite_result("the torques", np.frombuffer(self.ffi.buffer(tau), dtype=float).copy(), _CAUSE)
 
     def joint_control(self, i: int, arm, gains: Gains, inputs: ControlInputs) -> float:
         """tau_i of Eq. 4 by the compiled ``opc_joint_<i>_control`` (i = 1..N)."""
@@ -330,12 +349,13 @@ class CompiledArm:
             k = None
         if k is None or not 1 <= k <= self.dof:
             raise InvalidInputError(f"joint must be 1..{self.dof}, got {i!r}")
-        return float(self.joint_functions[k - 1](self._params(arm), self._gains(gains), self._inputs(inputs)))
+        tau = float(self.joint_functions[k - 1](self._params(arm), self._gains(gains), self._inputs(inputs)))
+        return finite_result("the torque", tau, _CAUSE)
 
     def joint_controls(self, arm, gains: Gains, inputs: ControlInputs) -> np.ndarray:
         """Every joint controller's torque, each from its own function."""
         p, k, x = self._params(arm), self._gains(gains), self._inputs(inputs)
-        return np.array([float(f(p, k, x)) for f in self.joint_functions])
+        return finite_result("the torques", np.array([float(f(p, k, x)) for f in self.joint_functions]), _CAUSE)
 
 
 class RecursiveLibrary:
@@ -385,12 +405,26 @@ class RecursiveLibrary:
         return np.array(self.control(p, k, *(np.asarray(v, float).tolist() for v in (q, qd, q_des, qd_des, qdd_des))))
 
 
+def _check_build_options(cc, extra) -> None:
+    """`cc` None, a command line or a sequence of words; `extra` a sequence of flags (not one string,
+    which would be split into letters)."""
+    if cc is not None and (isinstance(cc, str) and not cc.strip()
+                           or not isinstance(cc, str) and not all(isinstance(w, str) for w in items("cc", cc))):
+        raise InvalidInputError(f"cc must be None, a compiler command or a list of its words, got {shown(cc)}")
+    if not all(isinstance(f, str) for f in items("extra", extra)):
+        raise InvalidInputError(f"extra must be a sequence of compiler flags (strings), got {shown(extra)}")
+
+
 def load_folder(folder: str | Path, cc=None, extra: Sequence[str] = ()):
     """Compile a generated folder into a private temporary folder and load it: a `CompiledArm`,
     or for the ``recursive`` form (no ``opc_inputs``; ``opc_recursive_control``) an
     `opcount.recursive_codegen.RecursiveLibrary`, which is built with the default compiler."""
-    folder = Path(folder)
-    declarations = _declarations(folder, cc) if (folder / "opcount_arm.h").is_file() else None
+    folder = path_argument("folder", folder)
+    if not (folder / "opcount_arm.h").is_file():
+        raise InvalidInputError(f"folder {folder} holds no generated controllers (no opcount_arm.h): "
+                                f"give a folder written by opcount generate")
+    _check_build_options(cc, extra)
+    declarations = _declarations(folder, cc)
     if declarations is not None and "opc_inputs" not in declarations:
         if "opc_recursive_control" not in declarations:
             raise InvalidInputError(f"{folder}/opcount_arm.h declares no opc_inputs: not generated controllers")
@@ -426,6 +460,11 @@ def load_generated(code, cc=None, extra: Sequence[str] = (), part: str = "all", 
 
     `extra_files` (name -> C text) are written beside the generated files and compiled with the
     part (e.g. a simulation's plant.c); `extra_cdef` declares their functions to cffi."""
+    if not isinstance(getattr(code, "files", None), Mapping):  # a GeneratedCode (not imported: it needs sympy)
+        raise InvalidInputError(f"code must be a GeneratedCode (from opcount.codegen.perjoint.generate), "
+                                f"got {type(code).__name__} {shown(code)}")
+    _check_build_options(cc, extra)
+    optional_callable("progress", progress)
     extra_files = dict(extra_files or {})
     sources = part_sources(code, part)
     if sources is not None:

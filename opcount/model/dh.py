@@ -35,6 +35,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..arguments import text
 from ..errors import InvalidInputError, shown
 from .chain import STANDARD_GRAVITY_VECTOR, Chain, Joint, rot_x, rot_z
 from .limits import MAX_CHAIN_JOINTS, check_magnitude, check_name, file_named, floating_point_refused, named
@@ -97,12 +98,13 @@ def chain_from_dh(
         key, a number that is not finite or beyond `MAX_MAGNITUDE`, a name that is not text, too
         long or repeated; the message names the row and the key.
     """
-    if convention not in CONVENTIONS:
+    if not isinstance(convention, str) or convention not in CONVENTIONS:
         raise InvalidInputError(f"unknown DH convention {shown(convention)}; choose from {CONVENTIONS}")
     if isinstance(rows, (str, bytes, Mapping)) or not isinstance(rows, Sequence) or not rows:
-        raise InvalidInputError("DH table must be a non-empty list of rows")
+        raise InvalidInputError(f"DH table (rows) must be a non-empty list of rows, got {shown(rows)}")
     if len(rows) > MAX_CHAIN_JOINTS:  # up front: each row becomes a joint of every derivation
         raise InvalidInputError(f"DH table has {len(rows)} rows (at most {MAX_CHAIN_JOINTS} joints)")
+    text("name", name)
     name = check_name("DH chain", name)
     parsed, notes, rows_named = [], [], {}
     for k, row in enumerate(rows, start=1):

@@ -31,6 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..arguments import flag, text
 from ..errors import InvalidInputError, shown
 from .chain import STANDARD_GRAVITY_VECTOR, Chain, Joint
 from .limits import MAX_CHAIN_JOINTS, file_named, floating_point_refused, named
@@ -167,9 +168,11 @@ def chain_from_urdf(
         with a floating, planar or mimic joint, or more than `MAX_CHAIN_JOINTS` movable joints.
     """
     if not isinstance(path, (str, os.PathLike)) or not str(path).strip():
-        raise InvalidInputError(f"URDF file: no file name given ({path!r})")
+        raise InvalidInputError(f"URDF file: no file name given (path={path!r})")
     if off_chain not in ("lock", "drop"):
         raise InvalidInputError(f"off_chain must be 'lock' or 'drop', got {shown(off_chain)}")
+    base, tip = text("base", base, optional=True), text("tip", tip, optional=True)
+    friction = flag("friction", friction)
     path = Path(path)
     file = file_named("URDF file", path)
     robot, tree = _read_robot(path)
