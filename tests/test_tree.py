@@ -264,3 +264,34 @@ def test_a_chain_with_a_rotated_base_link_equals_pinocchio_with_the_upstream_joi
     model = _file_model(path, chain)
     q, qd, qdd = _states(chain.dof, 4)
     assert _relative(chain_inverse_dynamics(chain, q, qd, qdd), _pin_tau(model, chain, q, qd, qdd)) < 1e-9
+
+
+def test_no_friction_and_no_armature_leave_the_files_terms_out(run, tmp_path):
+    from opcount.model.dh import chain_from_dh
+
+    rows = [dict(type="R", alpha=0.0, a=0.3, d=0.0, theta=0.0, mass=1.0, viscous=0.5, coulomb=0.2, armature=0.1),
+            dict(type="R", alpha=1.2, a=0.2, d=0.1, theta=0.0, mass=1.0)]
+    chain = chain_from_dh(rows)
+    bare = chain.without(friction=True, armature=True)
+    assert all(j.viscous == j.coulomb == j.armature == 0 for j in bare.joints)
+    assert chain.without() is chain
+    path = tmp_path / "arm.toml"
+    path.write_text("".join("[[joint]]\n" + "".join(f"{k} = {v!r}\n" if isinstance(v, str) else f"{k} = {float(v)}\n"
+                                                    for k, v in r.items()) for r in rows).replace("'", '"'))
+    full = run("analyze", "--dh", str(path), "--form", "central", "--format", "json")
+    less = run("analyze", "--dh", str(path), "--form", "central", "--format", "json", "--no-friction", "--no-armature")
+    assert full.exit_code == less.exit_code == 0, full.output + less.output
+    import json
+
+    assert json.loads(less.stdout)["centralized_cost"] < json.loads(full.stdout)["centralized_cost"]
+    res = run("analyze", "--dof", "3", "--no-friction")
+    assert res.exit_code == 2 and "--no-friction needs --urdf or --dh" in res.stderr
+
+
+def test_chain_from_dh_takes_a_path_and_notes_angles_that_look_like_degrees():
+    from opcount.model.dh import chain_from_dh
+
+    path = Path(__file__).parent / "data" / "dh_random_modified_rrpr.toml"
+    assert chain_from_dh(path).dof == 4
+    chain = chain_from_dh([dict(type="R", alpha=90.0, a=0.1, d=0.0, theta=0.0, mass=1.0)])
+    assert any("DH row 1" in n and "degrees" in n for n in chain.notes)

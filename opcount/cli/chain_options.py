@@ -11,6 +11,11 @@ from ..errors import InvalidInputError
 __all__ = ["chain_options", "chain_from_options", "ModelChoice"]
 
 
+def _remember(ctx, param, value):
+    ctx.meta[f"opcount.{param.name}"] = value
+    return value
+
+
 def chain_options(f):
     """--urdf FILE | --dh FILE.toml, --base/--tip LINK, --snap, --numeric-inertia, --symbolic-geometry."""
     opts = [
@@ -22,6 +27,11 @@ def chain_options(f):
         click.option("--base", default=None, help="With --urdf: the fixed base link (default: the root)."),
         click.option("--tip", multiple=True, help="With --urdf: a tip link; one gives the serial chain to "
                                                   "it, several the tree to them (default: every joint)."),
+        # Read by chain_from_options from the context, so no command's signature grows.
+        click.option("--no-friction", is_flag=True, expose_value=False, callback=_remember,
+                     help="With --urdf/--dh: leave out the file's joint friction (viscous and Coulomb)."),
+        click.option("--no-armature", is_flag=True, expose_value=False, callback=_remember,
+                     help="With --urdf/--dh: leave out the file's rotor inertia (armature)."),
         click.option("--snap", type=float, default=1e-9, show_default=True,
                      help="Geometry within this of 0 or +-1 is made exact (and exploited)."),
         click.option("--numeric-inertia", is_flag=True,
@@ -65,6 +75,10 @@ def chain_from_options(urdf, dh_file, base, tip, snap, numeric_inertia, symbolic
                 raise click.UsageError(f"{name} needs --urdf")
         if numeric_inertia or symbolic_geometry:
             raise click.UsageError("--numeric-inertia and --symbolic-geometry need --urdf or --dh")
+        ctx = click.get_current_context(silent=True)
+        for flag in ("no_friction", "no_armature"):
+            if ctx is not None and ctx.meta.get(f"opcount.{flag}"):
+                raise click.UsageError(f"--{flag.replace('_', '-')} needs --urdf or --dh (the planar arm has none)")
         return None
     if not (0 <= snap < 1e-2):
         raise click.BadParameter(f"must be between 0 and 0.01, got {snap}", param_hint="'--snap'")
@@ -81,6 +95,10 @@ def chain_from_options(urdf, dh_file, base, tip, snap, numeric_inertia, symbolic
             chain = load_dh_toml(dh_file)
     except RecursionError:
         raise InvalidInputError(f"{urdf or dh_file}: nested too deeply") from None
+    ctx = click.get_current_context(silent=True)
+    if ctx is not None:
+        chain = chain.without(friction=ctx.meta.get("opcount.no_friction", False),
+                              armature=ctx.meta.get("opcount.no_armature", False))
     if trees is not None and not chain.serial:
         raise InvalidInputError(f"{chain.label} is a kinematic tree (depth {chain.depth}): {trees} takes serial "
                                 "chains only for now (analyze and derive take trees); pick one chain with --tip")

@@ -237,6 +237,13 @@ class Chain:
         """Per link, the 10 parameters of `Joint.inertial_parameters`."""
         return tuple(j.inertial_parameters() for j in self.joints)
 
+    def without(self, friction: bool = False, armature: bool = False) -> Chain:
+        """The same model with the joints' friction (viscous and Coulomb) and/or armature left out."""
+        from dataclasses import replace
+
+        zero = {**({"viscous": 0.0, "coulomb": 0.0} if friction else {}), **({"armature": 0.0} if armature else {})}
+        return replace(self, joints=tuple(replace(j, **zero) for j in self.joints)) if zero else self
+
     @property
     def serial(self) -> bool:
         """Whether every joint's parent is the one before it."""

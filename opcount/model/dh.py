@@ -71,17 +71,19 @@ def _inertia(where: str, value) -> np.ndarray:
 
 
 def chain_from_dh(
-    rows: Sequence[Mapping],
+    rows: Sequence[Mapping] | str | os.PathLike,
     convention: str = "standard",
     gravity: Sequence[float] = STANDARD_GRAVITY_VECTOR,
     name: str = "dh chain",
 ) -> Chain:
-    """Build a `Chain` from DH rows.
+    """Build a `Chain` from DH rows, or read one from a TOML file (as `chain_from_urdf` takes a path).
 
     Parameters
     ----------
-    rows : sequence of mappings
-        One per joint, keys as in the module docstring; unknown keys are refused.
+    rows : sequence of mappings, or a path
+        One per joint, keys as in the module docstring; unknown keys are refused. A path (str or
+        path-like) is read by `load_dh_toml`, which takes the convention, gravity and name from
+        the file.
     convention : {"standard", "modified"}
     gravity : 3 floats
         Base-frame gravitational acceleration.
@@ -98,9 +100,11 @@ def chain_from_dh(
         key, a number that is not finite or beyond `MAX_MAGNITUDE`, a name that is not text, too
         long or repeated; the message names the row and the key.
     """
+    if isinstance(rows, (str, os.PathLike)):
+        return load_dh_toml(rows)
     if not isinstance(convention, str) or convention not in CONVENTIONS:
         raise InvalidInputError(f"unknown DH convention {shown(convention)}; choose from {CONVENTIONS}")
-    if isinstance(rows, (str, bytes, Mapping)) or not isinstance(rows, Sequence) or not rows:
+    if isinstance(rows, (bytes, Mapping)) or not isinstance(rows, Sequence) or not rows:
         raise InvalidInputError(f"DH table (rows) must be a non-empty list of rows, got {shown(rows)}")
     if len(rows) > MAX_CHAIN_JOINTS:  # up front: each row becomes a joint of every derivation
         raise InvalidInputError(f"DH table has {len(rows)} rows (at most {MAX_CHAIN_JOINTS} joints)")
@@ -120,6 +124,9 @@ def chain_from_dh(
         if row["type"] not in ("R", "P"):
             raise InvalidInputError(f"{where}: 'type' must be 'R' or 'P', got {shown(row['type'])}")
         p = {key: _number(where, key, row[key]) for key in ("alpha", "a", "d", "theta")}
+        degrees = [key for key in ("alpha", "theta") if abs(p[key]) > 2 * math.pi]
+        if degrees:  # DH tables in papers are often in degrees; opcount reads radians
+            notes.append(f"{where}: |{'|, |'.join(degrees)}| > 2 pi: radians are expected (degrees?)")
         p["type"] = row["type"]
         p["name"] = check_name(f"{where}: 'name'", row.get("name", f"joint{k}"))
         if p["name"] in rows_named:
