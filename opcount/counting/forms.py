@@ -20,7 +20,7 @@ from ..dynamics.newton_euler import paper_terms
 from ..dynamics.program import Program
 from ..dynamics.programs import FORMS, PAPER_FORMS, check_form, form_program
 from ..errors import InvalidInputError
-from .ops import ControllerCount, dag_count, tree_counts
+from .ops import ControllerCount, OpCount, dag_count, tree_counts
 from .recursive import program_recursive_counts, recursive_counts
 
 __all__ = ["FORMS", "PAPER_FORMS", "FORM_NOTES", "ControllerCount", "check_form", "check_chain_form", "form_program",
@@ -70,11 +70,12 @@ def check_chain_form(form: str) -> str:
     return form
 
 
-def program_counts(program: Program, form: str, sign_inputs=frozenset()) -> list[ControllerCount]:
+def program_counts(program: Program, form: str, sign_inputs=frozenset(), rows=None) -> list[ControllerCount]:
     """Counts of every controller of `form` (one of `CHAIN_FORMS`) evaluating `program`.
 
     `sign_inputs` (the sgn_i of Coulomb friction) are counted in their own ``sign`` column,
-    like sin/cos in ``trig``: never in the cost.
+    like sin/cos in ``trig``: never in the cost. `rows`, when given, are the outputs joint i's
+    controller computes (row i of a matrix, e.g. the regressor); by default output i alone.
     """
     check_chain_form(form)
     signs = frozenset(sign_inputs)
@@ -88,11 +89,13 @@ def program_counts(program: Program, form: str, sign_inputs=frozenset()) -> list
 
     if form == "central":
         return [count("central", program.quantities, program.outputs)]
+    per_joint = [list(r) for r in rows] if rows is not None else [[tau] for tau in program.outputs]
     if form == "cse":
-        return [count(str(i), program.ancestors([tau]), [tau]) for i, tau in enumerate(program.outputs, start=1)]
+        return [count(str(i), program.ancestors(roots), roots) for i, roots in enumerate(per_joint, start=1)]
     counts = tree_counts(program)
     out = []
-    for i, tau in enumerate(program.outputs, start=1):
-        c = count(str(i), (), [tau])
-        out.append(ControllerCount(c.label, counts[tau], c.trig, c.sign))
+    for i, roots in enumerate(per_joint, start=1):
+        c = count(str(i), (), roots)
+        total = sum((counts[r] for r in roots if r in counts), OpCount())
+        out.append(ControllerCount(c.label, total, c.trig, c.sign))
     return out

@@ -42,7 +42,7 @@ components ``g_x, g_y, g_z``; rotations stay numeric.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from functools import lru_cache
 
@@ -184,6 +184,107 @@ class _JointRotation:
         return out
 
 
+@dataclass(frozen=True)
+class Kinematics:
+    """The outward pass of a chain, as built into a `_Builder` (what an inward pass reads).
+
+    Per link k = i - 1 (0-based): ``w[k]``, ``dw[k]``, ``a[k]`` (3 expressions each, frame i),
+    ``u[k]`` (3x3, U_i = [dw_i]x + [w_i]x^2) and ``squares[k]`` ((r, c) -> w_r w_c, r <= c, named);
+    ``axes[k]`` and ``origins[k]`` the joint axis and the origin p_i in frame i-1; ``qdd`` the
+    accelerations (the ``u_i`` of Eq. 4 with the control law). ``to_parent(k, v, stem, what)`` is
+    R_{k+1} v, named with `stem`.
+    """
+
+    qdd: list
+    axes: list
+    origins: list
+    w: list
+    dw: list
+    a: list
+    u: list
+    squares: list
+    to_parent: Callable
+
+
+def outward_pass(chain: Chain, b: _Builder, num: _Snapper, param: Callable, S: ArmSymbols, control_law: bool,
+                 symbolic_geometry: bool) -> Kinematics:
+    """Velocities and accelerations of every link, outward (the module docstring's first half)."""
+    n = chain.dof
+    joints = chain.joints
+    q, qd = S.q, S.qd
+    if control_law:
+        qdd = [
+            b.add(f"u_{i}", S.qdd_des[k] + S.kv[k] * (S.qd_des[k] - qd[k]) + S.kp[k] * (S.q_des[k] - q[k]), i,
+                  f"commanded acceleration of joint {i} (Eq. 4)")
+            for k, i in enumerate(range(1, n + 1))
+        ]
+    else:
+        qdd = list(S.qdd)
+
+    # Geometry, per joint: fixed rotation, axis, origin p_i (symbolic in q_i for 'P').
+    r_fixed, axes, origins, rotations = [], [], [], []
+    for k, j in enumerate(joints):
+        i = k + 1
+        r_fixed.append(num.mat(j.rotation))
+        axes.append(num.vec(j.axis))
+        p = [param(f"p{_AXES[d]}_{i}", x, True) if symbolic_geometry and num(x) != 0 else num(x)
+             for d, x in enumerate(j.translation)]
+        if j.kind == "P":
+            # The joint slides frame i along R_fixed z_i by q_i.
+            slide = _matvec(r_fixed[k], axes[k])
+            p = b.vec(f"p{i}", [p[d] + slide[d] * q[k] for d in range(3)], i, f"origin of frame {i} in frame {i - 1}")
+        origins.append(p)
+        rotations.append(_JointRotation(b, j.kind, axes[k], S.s[k], S.c[k], i))
+
+    def to_child(k: int, v) -> list[sp.Expr]:
+        """R_i^T v: a frame i-1 vector in frame i (k = i - 1)."""
+        return rotations[k].apply(_matvec(_transpose(r_fixed[k]), v), transpose=True)
+
+    def to_parent(k: int, v, stem: str, what: str) -> list[sp.Expr]:
+        """R_i v: a frame i vector in frame i-1, J applied first (named), then the numeric R_fixed."""
+        inner = b.vec(f"{stem}J", rotations[k].apply(v, transpose=False), k, f"{what}, joint-rotated")
+        return b.vec(stem, _matvec(r_fixed[k], inner), k, what)
+
+    g = []
+    for d, x in enumerate(chain.gravity):
+        g.append(param(f"g_{_AXES[d]}", x, True) if symbolic_geometry and num(x) != 0 else num(x))
+
+    zero = [sp.Integer(0)] * 3
+    w_prev, dw_prev, a_prev, U_prev = zero, zero, [-x for x in g], None
+    W, DW, A, U, SQ = [], [], [], [], []
+    for k, j in enumerate(joints):
+        i = k + 1
+        zq = [x * qd[k] for x in axes[k]]
+        w_in = to_child(k, w_prev)
+        dw_in = to_child(k, dw_prev)
+        if j.kind == "R":
+            w = b.vec(f"w{i}", [w_in[d] + zq[d] for d in range(3)], i, f"angular velocity of link {i}")
+            wz = _cross(w, zq)
+            dw = b.vec(f"dw{i}", [dw_in[d] + axes[k][d] * qdd[k] + wz[d] for d in range(3)], i,
+                       f"angular acceleration of link {i}")
+        else:
+            w = b.vec(f"w{i}", w_in, i, f"angular velocity of link {i}")
+            dw = b.vec(f"dw{i}", dw_in, i, f"angular acceleration of link {i}")
+        if U_prev is None:
+            t = a_prev
+        else:
+            up = _matvec(U_prev, origins[k])
+            t = b.vec(f"t{i}", [a_prev[d] + up[d] for d in range(3)], i, f"acceleration of origin {i}, frame {i - 1}")
+        a = to_child(k, t)
+        if j.kind == "P":
+            cor = _cross(w, zq)
+            a = [a[d] + 2 * cor[d] + axes[k][d] * qdd[k] for d in range(3)]
+        a = b.vec(f"a{i}", a, i, f"linear acceleration of origin {i}")
+        U_prev, squares = _u_matrix(b, i, w, dw)
+        w_prev, dw_prev, a_prev = w, dw, a
+        W.append(w)
+        DW.append(dw)
+        A.append(a)
+        U.append(U_prev)
+        SQ.append(squares)
+    return Kinematics(qdd, axes, origins, W, DW, A, U, SQ, to_parent)
+
+
 @lru_cache(maxsize=64)
 def derive_chain(
     chain: Chain,
@@ -232,76 +333,9 @@ def derive_chain(
     joints = chain.joints
     kinds = [j.kind for j in joints]
     q, qd = S.q, S.qd
-    if control_law:
-        qdd = [
-            b.add(f"u_{i}", S.qdd_des[k] + S.kv[k] * (S.qd_des[k] - qd[k]) + S.kp[k] * (S.q_des[k] - q[k]), i,
-                  f"commanded acceleration of joint {i} (Eq. 4)")
-            for k, i in enumerate(range(1, n + 1))
-        ]
-    else:
-        qdd = list(S.qdd)
-
-    # Geometry, per joint: fixed rotation, axis, origin p_i (symbolic in q_i for 'P').
-    r_fixed, axes, origins, rotations = [], [], [], []
-    for k, j in enumerate(joints):
-        i = k + 1
-        r_fixed.append(num.mat(j.rotation))
-        axes.append(num.vec(j.axis))
-        p = [param(f"p{_AXES[d]}_{i}", x, True) if symbolic_geometry and num(x) != 0 else num(x)
-             for d, x in enumerate(j.translation)]
-        if j.kind == "P":
-            # The joint slides frame i along R_fixed z_i by q_i.
-            slide = _matvec(r_fixed[k], axes[k])
-            p = b.vec(f"p{i}", [p[d] + slide[d] * q[k] for d in range(3)], i, f"origin of frame {i} in frame {i - 1}")
-        origins.append(p)
-        rotations.append(_JointRotation(b, j.kind, axes[k], S.s[k], S.c[k], i))
-
-    def to_child(k: int, v) -> list[sp.Expr]:
-        """R_i^T v: a frame i-1 vector in frame i (k = i - 1)."""
-        return rotations[k].apply(_matvec(_transpose(r_fixed[k]), v), transpose=True)
-
-    def to_parent(k: int, v, stem: str, what: str) -> list[sp.Expr]:
-        """R_i v: a frame i vector in frame i-1, J applied first (named), then the numeric R_fixed."""
-        inner = b.vec(f"{stem}J", rotations[k].apply(v, transpose=False), k, f"{what}, joint-rotated")
-        return b.vec(stem, _matvec(r_fixed[k], inner), k, what)
-
-    g = []
-    for d, x in enumerate(chain.gravity):
-        g.append(param(f"g_{_AXES[d]}", x, True) if symbolic_geometry and num(x) != 0 else num(x))
-
-    # ---- outward
-    zero = [sp.Integer(0)] * 3
-    w_prev, dw_prev, a_prev, U_prev = zero, zero, [-x for x in g], None
-    W, DW, A, U = [], [], [], []
-    for k, j in enumerate(joints):
-        i = k + 1
-        zq = [x * qd[k] for x in axes[k]]
-        w_in = to_child(k, w_prev)
-        dw_in = to_child(k, dw_prev)
-        if j.kind == "R":
-            w = b.vec(f"w{i}", [w_in[d] + zq[d] for d in range(3)], i, f"angular velocity of link {i}")
-            wz = _cross(w, zq)
-            dw = b.vec(f"dw{i}", [dw_in[d] + axes[k][d] * qdd[k] + wz[d] for d in range(3)], i,
-                       f"angular acceleration of link {i}")
-        else:
-            w = b.vec(f"w{i}", w_in, i, f"angular velocity of link {i}")
-            dw = b.vec(f"dw{i}", dw_in, i, f"angular acceleration of link {i}")
-        if U_prev is None:
-            t = a_prev
-        else:
-            up = _matvec(U_prev, origins[k])
-            t = b.vec(f"t{i}", [a_prev[d] + up[d] for d in range(3)], i, f"acceleration of origin {i}, frame {i - 1}")
-        a = to_child(k, t)
-        if j.kind == "P":
-            cor = _cross(w, zq)
-            a = [a[d] + 2 * cor[d] + axes[k][d] * qdd[k] for d in range(3)]
-        a = b.vec(f"a{i}", a, i, f"linear acceleration of origin {i}")
-        U_prev = _u_matrix(b, i, w, dw)
-        w_prev, dw_prev, a_prev = w, dw, a
-        W.append(w)
-        DW.append(dw)
-        A.append(a)
-        U.append(U_prev)
+    kin = outward_pass(chain, b, num, param, S, control_law, symbolic_geometry)
+    qdd, axes, origins, to_parent = kin.qdd, kin.axes, kin.origins, kin.to_parent
+    W, DW, A, U = kin.w, kin.dw, kin.a, kin.u
 
     # ---- inward
     taus = []
@@ -391,7 +425,7 @@ def _u_matrix(b: _Builder, i: int, w, dw) -> list[list[sp.Expr]]:
             if r != c:
                 U[r][c] = b.add(f"U{i}{_AXES[r]}{_AXES[c]}", sq[min(r, c), max(r, c)] + skew[r][c], i,
                                 f"U of link {i}, entry {_AXES[r]}{_AXES[c]}")
-    return U
+    return U, sq
 
 
 def derive_chain_program(
