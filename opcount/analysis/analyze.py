@@ -14,7 +14,7 @@ from ..counting.forms import (
     program_counts,
 )
 from ..counting.ops import weighted_cost
-from ..dynamics.spatial import derive_chain
+from ..dynamics.quantities import derive_quantity
 from ..errors import InvalidInputError, shown
 from ..model.arm import check_dof
 from ..model.chain import Chain, chain_label
@@ -230,7 +230,7 @@ def _ratio(a: Real, b: Real) -> float:
 
 def analyze(dof, form: str = "tree", add_cost: Real = 1, mul_cost: Real = 4,
             control_law: bool = False, *, numeric_inertia: bool = False, symbolic_geometry: bool = False,
-            snap: float = 1e-9) -> AnalysisResult:
+            snap: float = 1e-9, quantity: str = "torque", parameters: str = "standard") -> AnalysisResult:
     """Count the operations of every controller of `form` for the planar `dof`-R arm, or for a
     general serial `Chain`.
 
@@ -247,6 +247,9 @@ def analyze(dof, form: str = "tree", add_cost: Real = 1, mul_cost: Real = 4,
     control_law : bool
         Count the model-based control law of Eq. 4 (commanded accelerations
         included) instead of the inverse dynamics alone.
+    quantity, parameters : str
+        For a chain: ``torque`` or ``regressor`` (row i per joint), in ``standard`` or ``base``
+        inertial parameters (`opcount.dynamics.quantities`).
 
     Examples
     --------
@@ -256,7 +259,10 @@ def analyze(dof, form: str = "tree", add_cost: Real = 1, mul_cost: Real = 4,
     """
     if isinstance(dof, Chain):
         return analyze_chain(dof, form, add_cost, mul_cost, control_law, numeric_inertia=numeric_inertia,
-                             symbolic_geometry=symbolic_geometry, snap=snap)
+                             symbolic_geometry=symbolic_geometry, snap=snap, quantity=quantity,
+                             parameters=parameters)
+    if quantity != "torque" or parameters != "standard":
+        raise InvalidInputError("quantity and parameters apply to a Chain; the planar arm counts its torques")
     if numeric_inertia or symbolic_geometry:
         raise InvalidInputError("numeric_inertia and symbolic_geometry apply to a Chain, not the planar arm")
     dof = check_dof(dof)
@@ -273,15 +279,26 @@ def analyze(dof, form: str = "tree", add_cost: Real = 1, mul_cost: Real = 4,
 
 def analyze_chain(chain: Chain, form: str = "central", add_cost: Real = 1, mul_cost: Real = 4,
                   control_law: bool = False, *, numeric_inertia: bool = False, symbolic_geometry: bool = False,
-                  snap: float = 1e-9) -> AnalysisResult:
-    """`analyze` for a general serial chain (its customized spatial Newton-Euler program)."""
+                  snap: float = 1e-9, quantity: str = "torque", parameters: str = "standard") -> AnalysisResult:
+    """`analyze` for a general serial chain (its customized spatial Newton-Euler program, or its
+    regressor; in standard or base parameters)."""
     check_chain_form(form)
     add_cost, mul_cost = check_cost_weights(add_cost, mul_cost)
-    d = derive_chain(chain, control_law=control_law, numeric_inertia=numeric_inertia,
-                     symbolic_geometry=symbolic_geometry, snap=snap)
-    controllers = tuple(program_counts(d.program, form, d.sign_inputs))
-    shared = controllers[0] if form == "central" else program_counts(d.program, "central", d.sign_inputs)[0]
+    d = derive_quantity(chain, quantity, parameters, control_law=control_law, numeric_inertia=numeric_inertia,
+                        symbolic_geometry=symbolic_geometry, snap=snap)
+    controllers = tuple(program_counts(d.program, form, d.sign_inputs, d.rows))
+    shared = controllers[0] if form == "central" else program_counts(d.program, "central", d.sign_inputs,
+                                                                     d.rows)[0]
     info = model_info(chain, numeric_inertia, symbolic_geometry, snap, d.max_snap)
+    what = () if (quantity, parameters) == ("torque", "standard") else (
+        f"quantity: {quantity}{' (row i per joint)' if quantity == 'regressor' else ''}, in {parameters} "
+        f"parameters ({sum(1 for s in d.program.inputs if _is_parameter(s))} symbolic inputs)",)
     # The model line leads the notes, so every export (Markdown, CSV, LaTeX, JSON) carries it.
     return AnalysisResult(chain.dof, form, add_cost, mul_cost, controllers, shared, control_law,
-                          (f"model: {info.header}", *chain.notes), info)
+                          (f"model: {info.header}", *what, *chain.notes), info)
+
+
+def _is_parameter(sym) -> bool:
+    """A parameter input of a chain program (not the state, trig or a sign)."""
+    stem = sym.name.rpartition("_")[0]
+    return stem not in ("q", "qd", "qdd", "s", "c", "sgn", "q_des", "qd_des", "qdd_des", "kp", "kv", "")

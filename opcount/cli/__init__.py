@@ -97,6 +97,7 @@ def _flush_stdout() -> None:
 #: keeps equal): `opcount --help` lists them without importing a command, and with it SymPy.
 COMMANDS = {
     "analyze": "Count additions and multiplications per joint controller (the paper's Table 1).",
+    "base-parameters": "Print a chain's base inertial parameters (regrouped, checked against the numeric rank).",
     "compare": "Compare every form: per-joint costs, max joint cost, centralized costs, eta_d, speed-up.",
     "derive": "Print the joint torques tau_i of the planar N-R arm.",
     "fit": "Fit cost models on --dof, judge them on --holdout (Eq. 3 done honestly).",
@@ -116,7 +117,7 @@ class _LazyGroup(_OneLineErrors):
     def get_command(self, ctx, name):
         if name not in COMMANDS:
             return None
-        return import_module(f"{__name__}.{name}").command
+        return import_module(f"{__name__}.{name.replace('-', '_')}").command
 
     def format_commands(self, ctx, formatter):
         with formatter.section("Commands"):

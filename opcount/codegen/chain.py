@@ -8,10 +8,13 @@ central.c::
     void opc_mass_matrix(const opc_arm_params *p, const double q[OPC_DOF], double M[OPC_DOF * OPC_DOF]);
     void opc_bias(const opc_arm_params *p, const double q[OPC_DOF], const double qd[OPC_DOF],
                   double h[OPC_DOF]);
+    void opc_regressor(const opc_arm_params *p, const double q[OPC_DOF], const double qd[OPC_DOF],
+                       const double qdd[OPC_DOF], double Y[OPC_DOF * P]);
 
 M is row-major and symmetric (the lower triangle is computed, `mass_matrix_program`); h is
 C(q, qd) qd + G(q) plus the modelled friction (`bias_program`), so
-tau = M qdd + h = opc_inverse_dynamics. opc_arm_params holds what is symbolic: per link
+tau = M qdd + h = opc_inverse_dynamics; Y is the regressor (`opcount.dynamics.regressor`, row-major, P
+columns in the order its comment lists), tau = Y pi for the standard parameters pi. opc_arm_params holds what is symbolic: per link
 ``m, mx, my, mz`` (mass, first moments) and ``XX .. ZZ`` (inertia about the joint frame's
 origin), ``fv, fc, Ia`` where any joint models them, ``g[3]`` and ``px, py, pz`` with
 symbolic geometry. ``bake_params`` (numeric_inertia) folds the chain's values in and
@@ -29,6 +32,7 @@ from collections.abc import Callable, Iterable
 from ..analysis.analyze import check_cost_weights
 from ..counting.ops import OpCount, dag_count
 from ..dynamics.chain_functions import bias_program, mass_matrix_outputs, mass_matrix_program
+from ..dynamics.regressor import derive_regressor
 from ..dynamics.spatial import derive_chain
 from ..errors import InvalidInputError
 from ..model.chain import Chain
@@ -131,6 +135,7 @@ def generate_chain(
     m_body, m_count = function(m_emit, mm.outputs, "opc_mass_matrix", "mass_matrix")
     b_emit = _Emitter(bias, "arrays", parameters=names, args=("p", "q", "qd"))
     b_body, b_count = function(b_emit, bias.outputs, "opc_bias", "bias")
+    y_extra, y_count = _regressor_function(chain, names, function, symbolic_geometry, snap)
     m_assigns = []
     for (i, j), out in zip(mass_matrix_outputs(n), mm.outputs):
         ret = _return_value(m_emit, out)
@@ -152,9 +157,10 @@ def generate_chain(
                           "const double qd[OPC_DOF], double h[OPC_DOF])",
              "body": b_body, "assigns": [(f"h[{k}]", _return_value(b_emit, t)) for k, t in enumerate(bias.outputs)],
              "count": b_count},
+            y_extra,
         ],
     }
-    counts += [c_count, i_count, m_count, b_count]
+    counts += [c_count, i_count, m_count, b_count, y_count]
     kinds = "".join(j.kind for j in chain.joints)
     title = f"the {n}-joint chain {chain.name} ({kinds})"
     notes = [f"model: {note}" for note in chain.notes]
@@ -189,6 +195,22 @@ def generate_chain(
                          tuple(notes), baked=numeric_inertia)
 
 
+def _regressor_function(chain: Chain, names, function, symbolic_geometry: bool, snap: float):
+    """opc_regressor: Y(q, qd, qdd) row-major, every entry written (the exact zeros as 0.0)."""
+    reg = derive_regressor(chain, symbolic_geometry=symbolic_geometry, snap=snap)
+    emitter = _Emitter(reg.program, "arrays", parameters=names)
+    body, count = function(emitter, reg.program.outputs, "opc_regressor", "regressor")
+    n, cols = reg.shape
+    values = {(r, c): _return_value(emitter, out) for r, c, out in reg.entries}
+    assigns = [(f"Y[{r * cols + c}]", values.get((r, c), "0.0")) for r in range(n) for c in range(cols)]
+    order = " ".join(c.name for c in reg.columns)
+    extra = {"doc": f"Y(q, qd, qdd) with tau = Y pi, row-major (Y[i*{cols} + c]); pi, column c: {order}.",
+             "signature": "void opc_regressor(const opc_arm_params *p, const double q[OPC_DOF], const double "
+                          f"qd[OPC_DOF], const double qdd[OPC_DOF], double Y[OPC_DOF * {cols}])",
+             "body": body, "assigns": assigns, "count": count}
+    return extra, count
+
+
 class _ref:
     """What joint.c.j2 reads of a reference count (``ref.ops``)."""
 
@@ -206,4 +228,5 @@ def _symbolic_counts(chain: Chain, symbolic_geometry: bool, snap: float) -> dict
     out["inverse_dynamics"] = dag_count(inv.quantities)
     out["mass_matrix"] = dag_count(mass_matrix_program(chain, **opts).quantities)
     out["bias"] = dag_count(bias_program(inv).quantities)
+    out["regressor"] = dag_count(derive_regressor(chain, **opts).program.quantities)
     return out

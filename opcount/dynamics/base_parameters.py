@@ -359,13 +359,11 @@ def base_inverse_dynamics(chain: Chain, control_law: bool = False, snap: float =
     by_column = {b.column: b.symbol for b in bp.parameters}
     for c in regressor_columns(chain):
         values[c] = by_column.get(c, sp.Integer(0))
-    program = specialize(full.program, {c: v for c, v in values.items() if v != c})
+    changed = {c: v for c, v in values.items() if v != c}
+    program = specialize(full.program, changed)
     standard = dict(full.parameters)
-    numbers = []
-    for b in bp.parameters:
-        numbers.append((b.symbol, float(b.combination.xreplace(standard))))
-    inputs = tuple(s for s in program.inputs if s not in values) + tuple(b.symbol for b in bp.parameters
-                                                                        if b.symbol not in program.inputs)
+    numbers = [(b.symbol, float(b.combination.xreplace(standard))) for b in bp.parameters]
+    inputs = tuple(s for s in program.inputs if s not in values) + tuple(b.symbol for b in bp.parameters)
     program = Program(program.dof, program.variant, inputs, program.quantities, program.outputs,
                       program.trig_inputs)
     others = [(s, v) for s, v in full.parameters if s not in values]
