@@ -15,7 +15,8 @@ fixed placement (R, p) of joint j::
 Parameters moved into the base (link 0) have no effect. Then, near the base, what the
 customized regressor shows exactly: a remaining column that is exactly zero (snapped geometry:
 e.g. XX_1 .. YZ_1, mx_1, my_1 for a first axis along gravity) has no effect, and a column equal
-to a constant times another (ZZ_1 and Ia_1 both qdd_1) is merged into it. Each base parameter
+to a constant times another (ZZ_1 and Ia_1 both qdd_1) is merged into it; Ia_j joins ZZ_j by
+Khalil's rule when links 1..j-1 rotate about one axis perpendicular to joint j's. Each base parameter
 is a named linear combination of the standard ones (``XXR_2 = XX_2 - YY_2``), with a suffix R
 when it differs from the standard parameter of its slot.
 
@@ -215,6 +216,13 @@ def _regrouped(chain: Chain, snap: float) -> tuple[list[dict[str, sp.Expr]], lis
         for stem, value in (("fv", j.viscous), ("fc", j.coulomb), ("Ia", j.armature)):
             if value:
                 L[stem] = sp.Symbol(f"{stem}_{i}", real=True)
+        axis = _aligned_axis(num.vec(j.axis))
+        if j.armature and j.kind == "R" and directions[i - 1] is not None and directions[i - 1] != axis:
+            # Khalil's r2 perpendicular to r1: the inertia about axis j reaches no earlier joint, so
+            # its column is qdd_j e_j, the armature's (the recursion cancels it only through
+            # s^2 + c^2 = 1, which the customized regressor's exact zeros do not show).
+            slot = _name(axis, axis)
+            L[slot] = L[slot] + L.pop("Ia")
     for L in links:
         for key in L:
             L[key] = sp.expand(L[key])
@@ -312,7 +320,7 @@ def base_parameters(chain: Chain, snap: float = 1e-9) -> BaseParameters:
     for i, L in enumerate(links, start=1):
         for stem, comb in L.items():
             slot[sp.Symbol(f"{stem}_{i}", real=True)] = comb
-    combos = [slot[c] for c in columns]
+    combos = [slot.get(c, sp.Integer(0)) for c in columns]  # a merged armature has no slot
     # No effect: a kept column that is exactly zero in the customized regressor.
     present = {c for _, c, _ in d.entries}
     for k in range(len(columns)):
