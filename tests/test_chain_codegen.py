@@ -21,7 +21,8 @@ from test_spatial import URDFS, pin_from_chain, pin_from_urdf, with_random_inert
 from opcount.codegen.chain import generate_chain
 from opcount.codegen.perjoint import write_generated
 from opcount.counting.ops import dag_count
-from opcount.dynamics.chain_functions import bias_program, mass_matrix_program
+from opcount.dynamics.chain_functions import bias_program
+from opcount.dynamics.crba import crba_program
 from opcount.dynamics.regressor import derive_regressor
 from opcount.dynamics.spatial import derive_chain
 from opcount.errors import InvalidInputError
@@ -206,7 +207,7 @@ def test_header_counts_are_the_programs_counts_and_the_c_counts(robot, tmp_path)
     ctl = derive_chain(chain, control_law=True).program
     inv = derive_chain(chain).program
     programs = {"opc_central_control": ctl.quantities, "opc_inverse_dynamics": inv.quantities,
-                "opc_mass_matrix": mass_matrix_program(chain).quantities,
+                "opc_mass_matrix": crba_program(chain).quantities,
                 "opc_bias": bias_program(inv).quantities, "opc_regressor": derive_regressor(chain).program.quantities}
     for i, tau in enumerate(ctl.outputs, start=1):
         programs[f"opc_joint_{i}_control"] = ctl.ancestors([tau])

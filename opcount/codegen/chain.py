@@ -11,7 +11,7 @@ central.c::
     void opc_regressor(const opc_arm_params *p, const double q[OPC_DOF], const double qd[OPC_DOF],
                        const double qdd[OPC_DOF], double Y[OPC_DOF * P]);
 
-M is row-major and symmetric (the lower triangle is computed, `mass_matrix_program`); h is
+M is row-major and symmetric (the lower triangle is computed by the CRBA, `crba_program`); h is
 C(q, qd) qd + G(q) plus the modelled friction (`bias_program`), so
 tau = M qdd + h = opc_inverse_dynamics; Y is the regressor (`opcount.dynamics.regressor`, row-major, P
 columns in the order its comment lists), tau = Y pi for the standard parameters pi. opc_arm_params holds what is symbolic: per link
@@ -31,7 +31,8 @@ from collections.abc import Callable, Iterable
 
 from ..analysis.analyze import check_cost_weights
 from ..counting.ops import OpCount, dag_count
-from ..dynamics.chain_functions import bias_program, mass_matrix_outputs, mass_matrix_program
+from ..dynamics.chain_functions import bias_program, mass_matrix_outputs
+from ..dynamics.crba import crba_program
 from ..dynamics.regressor import derive_regressor
 from ..dynamics.spatial import derive_chain
 from ..errors import InvalidInputError
@@ -102,7 +103,7 @@ def generate_chain(
     opts = dict(numeric_inertia=numeric_inertia, symbolic_geometry=symbolic_geometry, snap=snap)
     ctl = derive_chain(chain, control_law=True, **opts)
     inv = derive_chain(chain, control_law=False, **opts)
-    mm = mass_matrix_program(chain, **opts)
+    mm = crba_program(chain, **opts)
     bias = bias_program(inv.program)
     symbols = {s for s, _ in (*ctl.parameters, *inv.parameters)}
     names = chain_parameter_names(symbols)
@@ -226,7 +227,7 @@ def _symbolic_counts(chain: Chain, symbolic_geometry: bool, snap: float) -> dict
     out = {str(i): dag_count(ctl.ancestors([t])) for i, t in enumerate(ctl.outputs, start=1)}
     out["central"] = dag_count(ctl.quantities)
     out["inverse_dynamics"] = dag_count(inv.quantities)
-    out["mass_matrix"] = dag_count(mass_matrix_program(chain, **opts).quantities)
+    out["mass_matrix"] = dag_count(crba_program(chain, **opts).quantities)
     out["bias"] = dag_count(bias_program(inv).quantities)
     out["regressor"] = dag_count(derive_regressor(chain, **opts).program.quantities)
     return out
