@@ -17,8 +17,11 @@ __all__ = ["command"]
 @chain_options
 @output_options
 def command(urdf, dh_file, base, tip, snap, numeric_inertia, symbolic_geometry, fmt, output):
-    """Print the base parameters of a chain: the regrouping rules' named linear combinations of the
-    standard parameters, and the numeric rank of the regressor they must match."""
+    """Print a chain's base inertial parameters (regrouped, checked against the numeric rank).
+
+    Each base parameter is a named linear combination of the standard ones (Khalil & Kleinfinger's
+    regrouping rules); their number must equal the rank of the regressor stacked over random states.
+    """
     choice = chain_from_options(urdf, dh_file, base, tip, snap, numeric_inertia, symbolic_geometry)
     if choice is None:
         raise click.UsageError("give a chain: --urdf FILE or --dh FILE.toml")

@@ -192,7 +192,7 @@ class Kinematics:
     ``u[k]`` (3x3, U_i = [dw_i]x + [w_i]x^2) and ``squares[k]`` ((r, c) -> w_r w_c, r <= c, named);
     ``axes[k]`` and ``origins[k]`` the joint axis and the origin p_i in frame i-1; ``qdd`` the
     accelerations (the ``u_i`` of Eq. 4 with the control law). ``to_parent(k, v, stem, what)`` is
-    R_{k+1} v, named with `stem`.
+    R_{k+1} v, named with `stem`; ``to_child(k, v)`` is R_{k+1}^T v (unnamed).
     """
 
     qdd: list
@@ -204,6 +204,7 @@ class Kinematics:
     u: list
     squares: list
     to_parent: Callable
+    to_child: Callable
 
 
 def outward_pass(chain: Chain, b: _Builder, num: _Snapper, param: Callable, S: ArmSymbols, control_law: bool,
@@ -282,7 +283,7 @@ def outward_pass(chain: Chain, b: _Builder, num: _Snapper, param: Callable, S: A
         A.append(a)
         U.append(U_prev)
         SQ.append(squares)
-    return Kinematics(qdd, axes, origins, W, DW, A, U, SQ, to_parent)
+    return Kinematics(qdd, axes, origins, W, DW, A, U, SQ, to_parent, to_child)
 
 
 @lru_cache(maxsize=64)
