@@ -80,3 +80,55 @@ def test_below_featherstones_table_for_the_spatial_family(n):
 def test_refuses_what_is_not_a_chain():
     with pytest.raises(InvalidInputError, match="needs a Chain"):
         aba_program("panda")
+
+
+@pytest.mark.parametrize("baked", [False, True])
+def test_generated_opc_forward_dynamics_equals_pinocchio(tmp_path, baked):
+    import subprocess
+
+    from ccheck import c_operation_counts, header_counts
+    from test_chain_codegen import STRICT, link_parameters
+
+    from opcount.codegen.chain import generate_chain
+    from opcount.codegen.perjoint import write_generated
+
+    rng = np.random.default_rng(21)
+    rows = [dict(type=t, alpha=float(rng.choice([0, math.pi / 2])), a=float(rng.uniform(-1, 1)),
+                 d=float(rng.uniform(-1, 1)), theta=0.0) for t in "RPRR"]
+    chain = with_random_inertia(chain_from_dh(rows, convention="modified"), rng, friction=True)
+    model = pin_from_chain(chain)
+    folder = write_generated(generate_chain(chain, numeric_inertia=baked), tmp_path / "src")
+    fields = [] if baked else [f for f in ("m", "mx", "my", "mz", "XX", "XY", "XZ", "YY", "YZ", "ZZ", "fv", "fc", "Ia")]
+    reads = "\n".join(f'    for (i = 0; i < OPC_DOF; ++i) if (scanf("%lf", &p.{f}[i]) != 1) return 1;' for f in fields)
+    (tmp_path / "main.c").write_text(f"""#include <stdio.h>
+#include <string.h>
+#include "opcount_arm.h"
+int main(void)
+{{
+    opc_arm_params p; double q[OPC_DOF], qd[OPC_DOF], tau[OPC_DOF], qdd[OPC_DOF]; int i;
+    memset(&p, 0, sizeof p);
+{reads}
+    for (i = 0; i < OPC_DOF; ++i) if (scanf("%lf %lf %lf", &q[i], &qd[i], &tau[i]) != 3) return 1;
+    opc_forward_dynamics(&p, q, qd, tau, qdd);
+    for (i = 0; i < OPC_DOF; ++i) printf("%.17g\\n", qdd[i]);
+    return 0;
+}}
+""")
+    exe = tmp_path / "main"
+    sources = [str(p) for p in sorted(folder.glob("*.c"))] + [str(tmp_path / "main.c")]
+    done = subprocess.run([*STRICT, "-I", str(folder), *sources, "-o", str(exe), "-lm"], capture_output=True, text=True)
+    assert done.returncode == 0 and done.stderr == "", done.stderr
+    params = [link_parameters(j) for j in chain.joints]
+    numbers = [p[f] for f in fields for p in params]
+    q, qd, tau = rng.normal(size=(3, chain.dof))
+    numbers += [x for row in zip(q, qd, tau) for x in row]
+    out = subprocess.run([str(exe)], input=" ".join(repr(float(x)) for x in numbers), capture_output=True, text=True,
+                         timeout=60)
+    assert out.returncode == 0, out.stderr
+    friction = np.array([j.viscous for j in chain.joints]) * qd + np.array([j.coulomb for j in chain.joints]) * np.sign(qd)
+    close(np.array([float(x) for x in out.stdout.split()]), pin.aba(model, model.createData(), q, qd, tau - friction))
+    expected = dag_count(aba_program(chain, numeric_inertia=baked).quantities)
+    head = header_counts((folder / "central.c").read_text())["opc_forward_dynamics"]
+    parsed = c_operation_counts(folder / "central.c", tmp_path)["opc_forward_dynamics"]
+    assert (head["adds"], head["mults"], head["divs"]) == (expected.adds, expected.mults, expected.divs)
+    assert (parsed["adds"], parsed["mults"], parsed["divs"]) == (expected.adds, expected.mults, expected.divs)

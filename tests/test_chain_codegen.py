@@ -22,6 +22,7 @@ from opcount.codegen.chain import generate_chain
 from opcount.codegen.perjoint import write_generated
 from opcount.counting.ops import dag_count
 from opcount.dynamics.chain_functions import bias_program
+from opcount.dynamics.aba import aba_program
 from opcount.dynamics.crba import crba_program
 from opcount.dynamics.regressor import derive_regressor
 from opcount.dynamics.spatial import derive_chain
@@ -208,7 +209,8 @@ def test_header_counts_are_the_programs_counts_and_the_c_counts(robot, tmp_path)
     inv = derive_chain(chain).program
     programs = {"opc_central_control": ctl.quantities, "opc_inverse_dynamics": inv.quantities,
                 "opc_mass_matrix": crba_program(chain).quantities,
-                "opc_bias": bias_program(inv).quantities, "opc_regressor": derive_regressor(chain).program.quantities}
+                "opc_bias": bias_program(inv).quantities, "opc_regressor": derive_regressor(chain).program.quantities,
+                "opc_forward_dynamics": aba_program(chain).quantities}
     for i, tau in enumerate(ctl.outputs, start=1):
         programs[f"opc_joint_{i}_control"] = ctl.ancestors([tau])
     revolute = sum(j.kind == "R" for j in chain.joints)

@@ -10,11 +10,14 @@ central.c::
                   double h[OPC_DOF]);
     void opc_regressor(const opc_arm_params *p, const double q[OPC_DOF], const double qd[OPC_DOF],
                        const double qdd[OPC_DOF], double Y[OPC_DOF * P]);
+    void opc_forward_dynamics(const opc_arm_params *p, const double q[OPC_DOF], const double qd[OPC_DOF],
+                              const double tau[OPC_DOF], double qdd[OPC_DOF]);
 
 M is row-major and symmetric (the lower triangle is computed by the CRBA, `crba_program`); h is
 C(q, qd) qd + G(q) plus the modelled friction (`bias_program`), so
 tau = M qdd + h = opc_inverse_dynamics; Y is the regressor (`opcount.dynamics.regressor`, row-major, P
-columns in the order its comment lists), tau = Y pi for the standard parameters pi. opc_arm_params holds what is symbolic: per link
+columns in the order its comment lists), tau = Y pi for the standard parameters pi; qdd is the forward
+dynamics by the ABA (`aba_program`). opc_arm_params holds what is symbolic: per link
 ``m, mx, my, mz`` (mass, first moments) and ``XX .. ZZ`` (inertia about the joint frame's
 origin), ``fv, fc, Ia`` where any joint models them, ``g[3]`` and ``px, py, pz`` with
 symbolic geometry. ``bake_params`` (numeric_inertia) folds the chain's values in and
@@ -32,6 +35,7 @@ from collections.abc import Callable, Iterable
 from ..analysis.analyze import check_cost_weights
 from ..counting.ops import OpCount, dag_count
 from ..dynamics.chain_functions import bias_program, mass_matrix_outputs
+from ..dynamics.aba import aba_program, torque_inputs
 from ..dynamics.crba import crba_program
 from ..dynamics.regressor import derive_regressor
 from ..dynamics.spatial import derive_chain
@@ -137,6 +141,7 @@ def generate_chain(
     b_emit = _Emitter(bias, "arrays", parameters=names, args=("p", "q", "qd"))
     b_body, b_count = function(b_emit, bias.outputs, "opc_bias", "bias")
     y_extra, y_count = _regressor_function(chain, names, function, symbolic_geometry, snap)
+    fd_extra, fd_count = _forward_dynamics_function(chain, names, function, opts)
     m_assigns = []
     for (i, j), out in zip(mass_matrix_outputs(n), mm.outputs):
         ret = _return_value(m_emit, out)
@@ -159,9 +164,10 @@ def generate_chain(
              "body": b_body, "assigns": [(f"h[{k}]", _return_value(b_emit, t)) for k, t in enumerate(bias.outputs)],
              "count": b_count},
             y_extra,
+            fd_extra,
         ],
     }
-    counts += [c_count, i_count, m_count, b_count, y_count]
+    counts += [c_count, i_count, m_count, b_count, y_count, fd_count]
     kinds = "".join(j.kind for j in chain.joints)
     title = f"the {n}-joint chain {chain.name} ({kinds})"
     notes = [f"model: {note}" for note in chain.notes]
@@ -212,6 +218,23 @@ def _regressor_function(chain: Chain, names, function, symbolic_geometry: bool, 
     return extra, count
 
 
+def _forward_dynamics_function(chain: Chain, names, function, opts):
+    """opc_forward_dynamics: qdd from q, qd and tau by the ABA (`aba_program`)."""
+    fd = aba_program(chain, **opts)
+    taus = {t: f"tau[{k}]" for k, t in enumerate(torque_inputs(chain.dof))}
+    emitter = _Emitter(fd, "arrays", parameters={**names, **taus}, args=("p", "q", "qd"))
+    body, count = function(emitter, fd.outputs, "opc_forward_dynamics", "forward_dynamics")
+    # tau is printed through the parameter names: p is unread when no true parameter is.
+    if not fd.input_leaves(fd.outputs) & set(names):
+        body = {**body, "unused": [*body["unused"], "p"]}
+    extra = {"doc": "qdd = M(q)^-1 (tau - h(q, qd)) by the articulated-body algorithm (one division per joint).",
+             "signature": "void opc_forward_dynamics(const opc_arm_params *p, const double q[OPC_DOF], "
+                          "const double qd[OPC_DOF], const double tau[OPC_DOF], double qdd[OPC_DOF])",
+             "body": body, "assigns": [(f"qdd[{k}]", _return_value(emitter, o)) for k, o in enumerate(fd.outputs)],
+             "count": count}
+    return extra, count
+
+
 class _ref:
     """What joint.c.j2 reads of a reference count (``ref.ops``)."""
 
@@ -230,4 +253,5 @@ def _symbolic_counts(chain: Chain, symbolic_geometry: bool, snap: float) -> dict
     out["mass_matrix"] = dag_count(crba_program(chain, **opts).quantities)
     out["bias"] = dag_count(bias_program(inv).quantities)
     out["regressor"] = dag_count(derive_regressor(chain, **opts).program.quantities)
+    out["forward_dynamics"] = dag_count(aba_program(chain, **opts).quantities)
     return out

@@ -153,8 +153,10 @@ class ArmCPrinter(C99CodePrinter):
 
     def _print_Pow(self, expr: sp.Pow) -> str:
         base, exp = expr.args
+        if exp == -1 and base.is_Symbol:  # 1 / D_i of the forward dynamics: one division, as counted
+            return f"1.0 / {self._print(base)}"
         if not (exp.is_Integer and exp > 0):
-            raise InvalidInputError(f"cannot print {expr}: only positive integer powers are emitted")
+            raise InvalidInputError(f"cannot print {expr}: only positive integer powers and 1/x are emitted")
         if not base.is_Symbol:
             # (a + b)*(a + b) would evaluate the base twice and break the count.
             raise InvalidInputError(f"cannot print {expr}: power of a compound base")
