@@ -21,7 +21,10 @@ from test_spatial import URDFS, pin_from_chain, pin_from_urdf, with_random_inert
 from opcount.codegen.chain import generate_chain
 from opcount.codegen.perjoint import write_generated
 from opcount.counting.ops import dag_count
-from opcount.dynamics.chain_functions import bias_program, mass_matrix_program
+from opcount.dynamics.chain_functions import bias_program
+from opcount.dynamics.aba import aba_program
+from opcount.dynamics.crba import crba_program
+from opcount.dynamics.regressor import derive_regressor
 from opcount.dynamics.spatial import derive_chain
 from opcount.errors import InvalidInputError
 from opcount.model.dh import chain_from_dh, load_dh_toml
@@ -205,8 +208,9 @@ def test_header_counts_are_the_programs_counts_and_the_c_counts(robot, tmp_path)
     ctl = derive_chain(chain, control_law=True).program
     inv = derive_chain(chain).program
     programs = {"opc_central_control": ctl.quantities, "opc_inverse_dynamics": inv.quantities,
-                "opc_mass_matrix": mass_matrix_program(chain).quantities,
-                "opc_bias": bias_program(inv).quantities}
+                "opc_mass_matrix": crba_program(chain).quantities,
+                "opc_bias": bias_program(inv).quantities, "opc_regressor": derive_regressor(chain).program.quantities,
+                "opc_forward_dynamics": aba_program(chain).quantities}
     for i, tau in enumerate(ctl.outputs, start=1):
         programs[f"opc_joint_{i}_control"] = ctl.ancestors([tau])
     revolute = sum(j.kind == "R" for j in chain.joints)

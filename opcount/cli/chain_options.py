@@ -102,4 +102,5 @@ def chain_from_options(urdf, dh_file, base, tip, snap, numeric_inertia, symbolic
     if trees is not None and not chain.serial:
         raise InvalidInputError(f"{chain.label} is a kinematic tree (depth {chain.depth}): {trees} takes serial "
                                 "chains only for now (analyze and derive take trees); pick one chain with --tip")
+
     return ModelChoice(chain, numeric_inertia, symbolic_geometry, snap)

@@ -8,10 +8,16 @@ central.c::
     void opc_mass_matrix(const opc_arm_params *p, const double q[OPC_DOF], double M[OPC_DOF * OPC_DOF]);
     void opc_bias(const opc_arm_params *p, const double q[OPC_DOF], const double qd[OPC_DOF],
                   double h[OPC_DOF]);
+    void opc_regressor(const opc_arm_params *p, const double q[OPC_DOF], const double qd[OPC_DOF],
+                       const double qdd[OPC_DOF], double Y[OPC_DOF * P]);
+    void opc_forward_dynamics(const opc_arm_params *p, const double q[OPC_DOF], const double qd[OPC_DOF],
+                              const double tau[OPC_DOF], double qdd[OPC_DOF]);
 
-M is row-major and symmetric (the lower triangle is computed, `mass_matrix_program`); h is
+M is row-major and symmetric (the lower triangle is computed by the CRBA, `crba_program`); h is
 C(q, qd) qd + G(q) plus the modelled friction (`bias_program`), so
-tau = M qdd + h = opc_inverse_dynamics. opc_arm_params holds what is symbolic: per link
+tau = M qdd + h = opc_inverse_dynamics; Y is the regressor (`opcount.dynamics.regressor`, row-major, P
+columns in the order its comment lists), tau = Y pi for the standard parameters pi; qdd is the forward
+dynamics by the ABA (`aba_program`). opc_arm_params holds what is symbolic: per link
 ``m, mx, my, mz`` (mass, first moments) and ``XX .. ZZ`` (inertia about the joint frame's
 origin), ``fv, fc, Ia`` where any joint models them, ``g[3]`` and ``px, py, pz`` with
 symbolic geometry. ``bake_params`` (numeric_inertia) folds the chain's values in and
@@ -29,7 +35,10 @@ from collections.abc import Callable, Iterable
 from ..analysis.analyze import check_cost_weights
 from ..arguments import optional_callable, text
 from ..counting.ops import OpCount, dag_count
-from ..dynamics.chain_functions import bias_program, mass_matrix_outputs, mass_matrix_program
+from ..dynamics.chain_functions import bias_program, mass_matrix_outputs
+from ..dynamics.aba import aba_program, torque_inputs
+from ..dynamics.crba import crba_program
+from ..dynamics.regressor import derive_regressor
 from ..dynamics.spatial import derive_chain
 from ..errors import InvalidInputError, shown
 from ..model.chain import Chain
@@ -102,7 +111,7 @@ def generate_chain(
     opts = dict(numeric_inertia=numeric_inertia, symbolic_geometry=symbolic_geometry, snap=snap)
     ctl = derive_chain(chain, control_law=True, **opts)
     inv = derive_chain(chain, control_law=False, **opts)
-    mm = mass_matrix_program(chain, **opts)
+    mm = crba_program(chain, **opts)
     bias = bias_program(inv.program)
     symbols = {s for s, _ in (*ctl.parameters, *inv.parameters)}
     names = chain_parameter_names(symbols)
@@ -135,6 +144,8 @@ def generate_chain(
     m_body, m_count = function(m_emit, mm.outputs, "opc_mass_matrix", "mass_matrix")
     b_emit = _Emitter(bias, "arrays", parameters=names, args=("p", "q", "qd"))
     b_body, b_count = function(b_emit, bias.outputs, "opc_bias", "bias")
+    y_extra, y_count = _regressor_function(chain, names, function, symbolic_geometry, snap)
+    fd_extra, fd_count = _forward_dynamics_function(chain, names, function, opts)
     m_assigns = []
     for (i, j), out in zip(mass_matrix_outputs(n), mm.outputs):
         ret = _return_value(m_emit, out)
@@ -156,9 +167,11 @@ def generate_chain(
                           "const double qd[OPC_DOF], double h[OPC_DOF])",
              "body": b_body, "assigns": [(f"h[{k}]", _return_value(b_emit, t)) for k, t in enumerate(bias.outputs)],
              "count": b_count},
+            y_extra,
+            fd_extra,
         ],
     }
-    counts += [c_count, i_count, m_count, b_count]
+    counts += [c_count, i_count, m_count, b_count, y_count, fd_count]
     kinds = "".join(j.kind for j in chain.joints)
     title = f"the {n}-joint chain {chain.name} ({kinds})"
     notes = [f"model: {note}" for note in chain.notes]
@@ -193,6 +206,39 @@ def generate_chain(
                          tuple(notes), baked=numeric_inertia)
 
 
+def _regressor_function(chain: Chain, names, function, symbolic_geometry: bool, snap: float):
+    """opc_regressor: Y(q, qd, qdd) row-major, every entry written (the exact zeros as 0.0)."""
+    reg = derive_regressor(chain, symbolic_geometry=symbolic_geometry, snap=snap)
+    emitter = _Emitter(reg.program, "arrays", parameters=names)
+    body, count = function(emitter, reg.program.outputs, "opc_regressor", "regressor")
+    n, cols = reg.shape
+    values = {(r, c): _return_value(emitter, out) for r, c, out in reg.entries}
+    assigns = [(f"Y[{r * cols + c}]", values.get((r, c), "0.0")) for r in range(n) for c in range(cols)]
+    order = " ".join(c.name for c in reg.columns)
+    extra = {"doc": f"Y(q, qd, qdd) with tau = Y pi, row-major (Y[i*{cols} + c]); pi, column c: {order}.",
+             "signature": "void opc_regressor(const opc_arm_params *p, const double q[OPC_DOF], const double "
+                          f"qd[OPC_DOF], const double qdd[OPC_DOF], double Y[OPC_DOF * {cols}])",
+             "body": body, "assigns": assigns, "count": count}
+    return extra, count
+
+
+def _forward_dynamics_function(chain: Chain, names, function, opts):
+    """opc_forward_dynamics: qdd from q, qd and tau by the ABA (`aba_program`)."""
+    fd = aba_program(chain, **opts)
+    taus = {t: f"tau[{k}]" for k, t in enumerate(torque_inputs(chain.dof))}
+    emitter = _Emitter(fd, "arrays", parameters={**names, **taus}, args=("p", "q", "qd"))
+    body, count = function(emitter, fd.outputs, "opc_forward_dynamics", "forward_dynamics")
+    # tau is printed through the parameter names: p is unread when no true parameter is.
+    if not fd.input_leaves(fd.outputs) & set(names):
+        body = {**body, "unused": [*body["unused"], "p"]}
+    extra = {"doc": "qdd = M(q)^-1 (tau - h(q, qd)) by the articulated-body algorithm (one division per joint).",
+             "signature": "void opc_forward_dynamics(const opc_arm_params *p, const double q[OPC_DOF], "
+                          "const double qd[OPC_DOF], const double tau[OPC_DOF], double qdd[OPC_DOF])",
+             "body": body, "assigns": [(f"qdd[{k}]", _return_value(emitter, o)) for k, o in enumerate(fd.outputs)],
+             "count": count}
+    return extra, count
+
+
 class _ref:
     """What joint.c.j2 reads of a reference count (``ref.ops``)."""
 
@@ -208,6 +254,8 @@ def _symbolic_counts(chain: Chain, symbolic_geometry: bool, snap: float) -> dict
     out = {str(i): dag_count(ctl.ancestors([t])) for i, t in enumerate(ctl.outputs, start=1)}
     out["central"] = dag_count(ctl.quantities)
     out["inverse_dynamics"] = dag_count(inv.quantities)
-    out["mass_matrix"] = dag_count(mass_matrix_program(chain, **opts).quantities)
+    out["mass_matrix"] = dag_count(crba_program(chain, **opts).quantities)
     out["bias"] = dag_count(bias_program(inv).quantities)
+    out["regressor"] = dag_count(derive_regressor(chain, **opts).program.quantities)
+    out["forward_dynamics"] = dag_count(aba_program(chain, **opts).quantities)
     return out

@@ -249,6 +249,13 @@ class Chain:
         """Whether every joint's parent is the one before it."""
         return self.parents == tuple(range(self.dof))
 
+    def check_serial(self, what: str) -> Chain:
+        """`self` if it is a serial chain, else one line saying that `what` takes chains only."""
+        if not self.serial:
+            raise InvalidInputError(f"{self.label} is a kinematic tree (depth {self.depth}): {what} takes serial "
+                                    "chains only for now")
+        return self
+
     def children(self, i: int) -> tuple[int, ...]:
         """The joints (1-based) whose parent is joint `i` (0: the base), in order."""
         return tuple(k + 1 for k, p in enumerate(self.parents) if p == i)
