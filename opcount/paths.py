@@ -1,15 +1,20 @@
 """Checks on output paths before any work: can this file be written and replaced, can this
-folder take new files. Used by the exporters and by the all-or-nothing writer (`atomic`)."""
+folder take new files, does a folder hold a mount point. Used by the exporters and by the
+all-or-nothing writer (`atomic`)."""
 
 from __future__ import annotations
 
 import os
-import tempfile
+import re
 from pathlib import Path
 
 from .errors import InvalidInputError
+from .scratch import scratch_name, this_run
 
-__all__ = ["check_writable", "probe_folder"]
+__all__ = ["check_writable", "probe_folder", "PROBE_TEXT", "mounts_within"]
+
+#: What a probe file holds (with its run's pid and start): a stale one is recognized by it too.
+PROBE_TEXT = "opcount writability probe {pid} {start}\n"
 
 
 def check_writable(path: str | Path) -> Path:
@@ -50,8 +55,55 @@ def check_writable(path: str | Path) -> Path:
 
 
 def probe_folder(folder: str | Path) -> None:
-    """Create and drop a file in `folder`: os.access does not see read-only mounts or /proc.
-    Raises OSError."""
-    fd, probe = tempfile.mkstemp(dir=folder, prefix=".opcount-", suffix=".probe")
-    os.close(fd)
-    os.unlink(probe)
+    """Create, write and drop a file in `folder`: os.access does not see read-only mounts or /proc.
+    The probe has a scratch name (`opcount.scratch`) and says what it is, so that a run killed
+    here leaves a file the next run can tell from the user's. Raises OSError."""
+    probe = os.path.join(folder, scratch_name("probe"))
+    fd = os.open(probe, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
+    try:
+        pid, start = this_run()
+        os.write(fd, PROBE_TEXT.format(pid=pid, start=start).encode())
+    finally:
+        os.close(fd)
+        os.unlink(probe)
+
+
+def _unescape(field: str) -> str:
+    return re.sub(r"\\([0-7]{3})", lambda m: chr(int(m.group(1), 8)), field)
+
+
+def mounts_within(folder: str | Path) -> list[str]:
+    """Every mount point at or below `folder` (resolved), from ``/proc/self/mountinfo``; where that
+    cannot be read, every entry below `folder` on another device (``st_dev``). A bind mount of a
+    folder of the same file system has the same ``st_dev``: only the mount table shows it."""
+    root = os.path.realpath(folder)
+    try:
+        with open("/proc/self/mountinfo", encoding="utf-8", errors="surrogateescape") as fh:
+            points = [_unescape(line.split()[4]) for line in fh if len(line.split()) > 4]
+    except OSError:
+        return _other_devices(root)
+    inside = root.rstrip("/") + "/"
+    return sorted(p for p in points if p == root or p.startswith(inside))
+
+
+def _other_devices(root: str) -> list[str]:
+    try:
+        dev = os.lstat(root).st_dev
+    except OSError:
+        return []
+    found, stack = [], [root]
+    while stack:
+        try:
+            entries = list(os.scandir(stack.pop()))
+        except OSError:
+            continue
+        for entry in entries:
+            try:
+                st = entry.stat(follow_symlinks=False)
+            except OSError:
+                continue
+            if st.st_dev != dev:
+                found.append(entry.path)
+            elif entry.is_dir(follow_symlinks=False):
+                stack.append(entry.path)
+    return sorted(found)

@@ -21,6 +21,7 @@ from opcount.errors import InvalidInputError
 from opcount.export import write_atomic
 
 ROOT = Path(__file__).resolve().parents[1]
+ENV = {**os.environ, "PYTHONSAFEPATH": "1"}  # the installed opcount, not the source tree
 
 
 def _snapshot(folder: Path) -> dict[str, bytes]:
@@ -28,7 +29,8 @@ def _snapshot(folder: Path) -> dict[str, bytes]:
 
 
 def _temps(folder: Path) -> list[str]:
-    return sorted(p.name for p in folder.iterdir() if p.name.startswith(".opcount-"))
+    """opcount's scratch files in `folder` (and anything named like the old temporaries)."""
+    return sorted(p.name for p in folder.iterdir() if p.name.startswith((".opcount-", ".~opcount")))
 
 
 class _FullDisk:
@@ -98,18 +100,37 @@ def test_cli_sweep_full_disk_on_one_of_three_outputs(tmp_path, monkeypatch, k):
     assert _temps(tmp_path) == []
 
 
-def test_leftovers_of_dead_runs_are_removed_and_live_ones_kept(tmp_path):
-    dead = tmp_path / ".opcount-out.999999999.abcd_123.tmp"  # beyond any pid_max: no such process
-    dead.mkdir()
-    (dead / "joint_1.c").write_text("x")
-    (tmp_path / ".opcount-r.csv.999999999.zzzzzzzz.tmp").write_text("half")
-    live = tmp_path / f".opcount-out.{os.getpid()}.abcdefgh.tmp"
-    live.mkdir()
-    mine = tmp_path / ".opcount-notes.txt"  # not a temporary name: never touched
-    mine.write_text("keep")
-    assert sorted(remove_leftovers(tmp_path)) == [".opcount-out.999999999.abcd_123.tmp",
-                                                   ".opcount-r.csv.999999999.zzzzzzzz.tmp"]
-    assert live.is_dir() and mine.read_text() == "keep"
+_LEAVE_SCRATCH = """
+import os, signal, sys
+from opcount import paths
+from opcount.atomic import OutputSet
+folder = sys.argv[1]
+OutputSet().write(os.path.join(folder, "r.csv"), "half")  # staged, never committed
+paths.os.unlink = lambda path: os.kill(os.getpid(), signal.SIGKILL)  # killed at the probe's removal
+paths.probe_folder(folder)
+"""
+
+
+def test_leftovers_of_killed_runs_are_removed_and_nothing_else(tmp_path):
+    from opcount.scratch import scratch_name
+
+    proc = subprocess.run([sys.executable, "-c", _LEAVE_SCRATCH, str(tmp_path)], env=ENV, timeout=120)
+    assert proc.returncode == -9
+    left = _temps(tmp_path)
+    assert len(left) == 2 and any(n.endswith(".tmp.r.csv") for n in left) and any(n.endswith(".probe") for n in left)
+    users = {  # the user's files, some named to look like opcount's
+        ".opcount-mine.txt": "keep", ".opcount-notes.txt": "keep",
+        ".opcount-r.csv.999999999.zzzzzzzz.tmp": "old-style name, but the user's",
+        ".~opcount.999999999.0.0123456789ab.00000000.tmp.r.csv": "the right shape, a wrong check",
+        ".~opcount.999999999.0.0123456789ab.00000000.probe": "",
+    }
+    for name, text in users.items():
+        (tmp_path / name).write_text(text)
+    live = tmp_path / scratch_name("tmp", "x.csv")  # this (live) run's own temporary
+    live.write_text("live")
+    assert sorted(remove_leftovers(tmp_path)) == sorted(left)
+    assert {n: (tmp_path / n).read_text() for n in users} == users and live.read_text() == "live"
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted([*users, live.name])
 
 
 # -- generate --force: a folder replaced whole -------------------------------------------------------------
@@ -230,16 +251,6 @@ def test_generate_into_the_working_folder_follows_it(tmp_path, monkeypatch, gene
     monkeypatch.chdir(out)
     write_generated(generations[1], ".", force=True)
     assert os.path.samefile(os.getcwd(), out) and (Path.cwd() / "joint_3.c").is_file()
-
-
-def test_the_swap_marker_of_a_missing_folder_rolls_forward(tmp_path):
-    new = tmp_path / ".opcount-arm.1.new00000.tmp"
-    new.mkdir()
-    (new / "joint_1.c").write_text("new")
-    (tmp_path / ".opcount-arm.swap").write_text(json.dumps(
-        {"target": "arm", "new": new.name, "old": ".opcount-arm.1.old00000.tmp"}))
-    atomic.repair_swap(tmp_path / "arm")
-    assert (tmp_path / "arm" / "joint_1.c").read_text() == "new" and _temps(tmp_path) == []
 
 
 def test_cli_generate_force_refusal_leaves_the_folder(tmp_path):

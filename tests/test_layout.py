@@ -21,7 +21,7 @@ PACKAGE = ROOT / "opcount"
 STAGES = ("base", "model", "dynamics", "counting", "analysis", "distributed", "codegen", "simulation",
           "plots", "report", "cli", "api")
 BASE_MODULES = {"opcount.errors", "opcount.export", "opcount.table", "opcount.version", "opcount.columns",
-                "opcount.quiet", "opcount.atomic", "opcount.interrupts", "opcount.paths"}
+                "opcount.quiet", "opcount.atomic", "opcount.interrupts", "opcount.paths", "opcount.scratch"}
 
 
 def module_name(path: Path) -> str:

@@ -4,12 +4,13 @@ from __future__ import annotations
 
 import errno
 import os
+import signal
 import sys
 from importlib import import_module
 
 import click
 
-from ..atomic import OutputSet
+from ..atomic import OutputSet, hold_signals_to_exit
 from ..errors import OpcountError
 from ..interrupts import install_handlers, interrupted
 
@@ -130,9 +131,19 @@ def cli() -> None:
 
 
 def main() -> None:
-    """Run the command line (`opcount.entry.main`, the console script, also guards the imports)."""
+    """Run the command line (`opcount.entry.main`, the console script, also guards the imports).
+
+    Once a command's outputs are committed, SIGINT and SIGTERM stay held until the process exits
+    (`opcount.atomic.hold_signals_to_exit`): a run whose files are written ends with its own
+    status, never killed by a late signal on its way out with no word said."""
     install_handlers()
+    hold_signals_to_exit()
     try:
         cli()
     except KeyboardInterrupt:
         interrupted()
+    except SystemExit:
+        # The run has ended (its one error line, if any, is out): a signal now would only turn the
+        # exit into a silent death by that signal while the interpreter shuts down.
+        signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM})
+        raise

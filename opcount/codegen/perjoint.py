@@ -44,7 +44,6 @@ from __future__ import annotations
 
 import os
 import re
-import shutil
 import stat
 import sys
 from collections import Counter
@@ -57,7 +56,7 @@ import pandas as pd
 import sympy as sp
 
 from ..analysis.analyze import check_cost_weights
-from ..atomic import replace_folder
+from ..atomic import check_no_mounts, replace_folder
 from ..counting.forms import FORM_NOTES, controller_counts, form_program
 from ..counting.ops import OpCount, count_ops, dag_count
 from ..dynamics.newton_euler import ArmSymbols
@@ -644,6 +643,7 @@ def check_output_folder(out: str | Path, force: bool = False) -> Path:
                 if not force and any(entries):
                     raise InvalidInputError(
                         f"{out} exists and is not empty (use --force to overwrite the generated files)")
+            check_no_mounts(path, out)  # the folder is swapped whole: never across a mount
             home = path
         probe_folder(home)
     except OSError as exc:
@@ -674,14 +674,16 @@ def write_generated(code: GeneratedCode, out: str | Path, force: bool = False) -
     path = check_output_folder(out, force)
     real = Path(os.path.realpath(path))  # "." and a symlink too: the folder itself is swapped
 
-    def fill(staging: Path, current: Path | None) -> None:
+    def fill(staging: Path, current: Path | None) -> list[str]:
         modes: dict[str, int | None] = dict.fromkeys(code.files)
+        ours: list[str] = []
         if current is not None:
             check_output_folder(current, force)  # again, under the lock: a concurrent run may have filled it
             modes = {name: _target_mode(current / name, out) for name in code.files}
-            _carry_over(current, staging, code)
+            ours = [name for name, mode in modes.items() if mode is not None] + _stale_generated(current, code)
         for name, text in code.files.items():
             _write_new(staging / name, text, 0o644 if modes[name] is None else modes[name])
+        return ours  # the rest of `current` (the user's) is carried into the new tree by replace_folder
 
     try:
         replace_folder(real, fill)
@@ -690,29 +692,12 @@ def write_generated(code: GeneratedCode, out: str | Path, force: bool = False) -
     return path
 
 
-def _carry_over(current: Path, staging: Path, code: GeneratedCode) -> None:
-    """Everything of the user's in `current` goes into `staging`: all but the files written now,
-    the stale generated ones and opcount's own temporaries."""
+def _stale_generated(current: Path, code: GeneratedCode) -> list[str]:
+    """Files of an earlier generation in `current` that this one does not write (they go)."""
     with os.scandir(current) as entries:
-        keep = [entry for entry in entries
-                if entry.name not in code.files and not entry.name.startswith(".opcount-")
-                and not (_generated_name(entry.name) and entry.is_file(follow_symlinks=False)
-                         and _is_ours(entry.path))]
-    for entry in keep:
-        if entry.is_dir(follow_symlinks=False):
-            shutil.copytree(entry.path, staging / entry.name, symlinks=True, copy_function=_link_or_copy)
-        else:
-            _link_or_copy(entry.path, staging / entry.name)
-
-
-def _link_or_copy(src: str, dst: str | Path) -> None:
-    if os.path.islink(src):
-        os.symlink(os.readlink(src), dst)
-        return
-    try:
-        os.link(src, dst, follow_symlinks=False)
-    except OSError:
-        shutil.copy2(src, dst, follow_symlinks=False)
+        return sorted(entry.name for entry in entries
+                      if entry.name not in code.files and _generated_name(entry.name)
+                      and entry.is_file(follow_symlinks=False) and _is_ours(entry.path))
 
 
 def _target_mode(target: Path, out: str | Path) -> int | None:

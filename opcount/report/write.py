@@ -1,20 +1,23 @@
 """Writing a report folder: the document and its figures, staged and renamed into place.
 
 Folder rules as `opcount generate`'s (`codegen.perjoint.check_output_folder`): a new folder, or
-an empty one, or with `force` any folder. A new or empty folder is written by renaming a fully
-written temporary folder (made beside it) into place; with `force` into a non-empty folder, every
-file is written beside its target and renamed over it, and only the report's own files are
-replaced (a folder or a link where one should go is refused before anything is written).
+an empty one, or with `force` any folder. The folder is replaced whole, as `generate` replaces
+its folder (`opcount.atomic.replace_folder`): the report is written into a staging folder beside
+it, the user's files are carried in, and the two are swapped in one step, so the folder is
+entirely the old report or entirely the new one, also after ``kill -9`` (the next run finishes
+the swap). Only the report's own files are replaced (a folder or a link where one should go is
+refused before anything is written); the old tree is taken apart against its manifest, never
+recursively, and a file saved into the folder during the run is moved into the new one.
 """
 
 from __future__ import annotations
 
+import contextlib
 import os
-import shutil
 import stat
-import tempfile
 from pathlib import Path
 
+from ..atomic import replace_folder
 from ..codegen.perjoint import check_output_folder
 from ..errors import InvalidInputError
 from .document import Report
@@ -39,11 +42,17 @@ def write_report(report: Report, out, fmt: str = "markdown", force: bool = False
     """Write `report` as `fmt` into folder `out`; returns the document's path."""
     files = report_files(report, fmt)
     path = check_output_folder(out, force)
+
+    def fill(staging: Path, current: Path | None) -> list[str]:
+        ours = []
+        if current is not None:
+            check_output_folder(current, force)  # again, under the lock: a concurrent run may have filled it
+            ours = _replaced(files, current)
+        _stage(files, staging)
+        return ours
+
     try:
-        if path.is_dir() and any(os.scandir(path)):
-            _fill(files, path)
-        else:
-            _create(files, path)
+        replace_folder(os.path.realpath(path), fill)
     except OSError as exc:
         raise InvalidInputError(f"cannot write into {out}: {exc.strerror or exc}") from None
     return path / DOCUMENT_NAMES[fmt]
@@ -52,24 +61,18 @@ def write_report(report: Report, out, fmt: str = "markdown", force: bool = False
 def _stage(files: dict[str, bytes], folder: Path) -> None:
     for name, data in files.items():
         target = folder / name
-        target.parent.mkdir(parents=True, exist_ok=True)
+        for sub in reversed(target.relative_to(folder).parents[:-1]):
+            with contextlib.suppress(FileExistsError):
+                os.mkdir(folder / sub, 0o755)
         target.write_bytes(data)
         os.chmod(target, 0o644)
 
 
-def _create(files: dict[str, bytes], path: Path) -> None:
-    tmp = Path(tempfile.mkdtemp(dir=path.parent, prefix=".opcount-", suffix=".tmp"))
-    try:
-        _stage(files, tmp)
-        for sub in [tmp, *(p for p in tmp.rglob("*") if p.is_dir())]:
-            os.chmod(sub, 0o755)
-        os.rename(tmp, path)  # onto a missing or an empty folder: atomic
-    finally:
-        shutil.rmtree(tmp, ignore_errors=True)
-
-
-def _fill(files: dict[str, bytes], path: Path) -> None:
-    for name in files:  # every target first: only regular files (or nothing) may be replaced
+def _replaced(files: dict[str, bytes], path: Path) -> list[str]:
+    """The report's files already in `path` (they are replaced); anything else where one of them
+    goes (a folder, a link, a device) is refused before anything is written."""
+    ours = []
+    for name in files:
         for part in [*reversed(Path(name).parents[:-1]), Path(name)]:
             target = path / part
             try:
@@ -80,18 +83,6 @@ def _fill(files: dict[str, bytes], path: Path) -> None:
             if (want_dir and not stat.S_ISDIR(mode)) or (not want_dir and not stat.S_ISREG(mode)):
                 kind = "a folder" if want_dir else "a regular file"
                 raise InvalidInputError(f"cannot write {target}: it is in the way (not {kind}); nothing was written")
-    temps: dict[str, str] = {}
-    try:
-        for name, data in files.items():
-            target = path / name
-            target.parent.mkdir(parents=True, exist_ok=True)
-            fd, temps[name] = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name[:40]}.", suffix=".tmp")
-            with os.fdopen(fd, "wb") as fh:
-                fh.write(data)
-            os.chmod(temps[name], 0o644)
-        for name, tmp in temps.items():
-            os.replace(tmp, path / name)
-    finally:
-        for tmp in temps.values():
-            if os.path.lexists(tmp):
-                os.unlink(tmp)
+            if not want_dir:
+                ours.append(Path(name).as_posix())
+    return ours
