@@ -78,25 +78,38 @@ def current_outputs() -> OutputSet | None:
 
 
 def hold_signals_to_exit() -> None:
-    """In this process a commit ends the run: SIGINT/SIGTERM held for a commit stay held until the
-    process exits, so a run whose outputs are written ends with its own status, never killed by a
-    signal on its way out (called by the command line, not by the Python API)."""
+    """In this process a commit ends the run: from a commit on, SIGINT/SIGTERM are ignored until
+    the process exits, so a run whose outputs are written ends with its own status, never killed
+    by a signal on its way out (called by the command line, not by the Python API)."""
     _hold_to_exit[0] = True
 
 
 @contextlib.contextmanager
 def held_signals() -> Iterator[None]:
     """SIGINT and SIGTERM wait until the block ends (main thread only; elsewhere a no-op); after
-    `hold_signals_to_exit`, until the process ends."""
+    `hold_signals_to_exit`, they are ignored from then on.
+
+    A handler that only notes the signal is installed for the block (a signal mask would not do:
+    it holds back only the calling thread's signals, and the kernel hands a signal to the
+    process to any thread that does not block it, such as a BLAS worker's); the noted signal is
+    raised again when the block ends. A signal ignored before the block stays ignored."""
     if threading.current_thread() is not threading.main_thread():
         yield
         return
-    old = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM})
+    caught: list[int] = []
+    previous = {}
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        handler = signal.getsignal(sig)
+        if handler is not signal.SIG_IGN:
+            previous[sig] = signal.SIG_DFL if handler is None else handler
+            signal.signal(sig, lambda signum, frame: caught.append(signum))
     try:
         yield
     finally:
-        if not _hold_to_exit[0]:
-            signal.pthread_sigmask(signal.SIG_SETMASK, old)
+        for sig, handler in previous.items():
+            signal.signal(sig, signal.SIG_IGN if _hold_to_exit[0] else handler)
+        if caught and not _hold_to_exit[0]:
+            signal.raise_signal(caught[0])
 
 
 # -- locks ----------------------------------------------------------------------------------------------

@@ -133,7 +133,7 @@ def cli() -> None:
 def main() -> None:
     """Run the command line (`opcount.entry.main`, the console script, also guards the imports).
 
-    Once a command's outputs are committed, SIGINT and SIGTERM stay held until the process exits
+    Once a command's outputs are committed, SIGINT and SIGTERM are ignored until the process exits
     (`opcount.atomic.hold_signals_to_exit`): a run whose files are written ends with its own
     status, never killed by a late signal on its way out with no word said."""
     install_handlers()
@@ -145,5 +145,6 @@ def main() -> None:
     except SystemExit:
         # The run has ended (its one error line, if any, is out): a signal now would only turn the
         # exit into a silent death by that signal while the interpreter shuts down.
-        signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM})
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(sig, signal.SIG_IGN)
         raise
