@@ -386,6 +386,8 @@ class OutputSet:
             try:
                 os.replace(tmp, target)
             except OSError as exc:
+                for path in records:  # the rest is discarded: nothing for a later run to finish
+                    _unlink(path)
                 raise InvalidInputError(f"cannot write {target}: {exc.strerror or exc}") from None
             del self._staged[Path(target)]
             _step("commit:renamed")

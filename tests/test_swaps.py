@@ -8,7 +8,7 @@ import errno
 import json
 import multiprocessing
 import os
-import pickle
+import random
 import shutil
 import signal
 import subprocess
@@ -44,12 +44,10 @@ def generations():
 
 
 @pytest.fixture(scope="module")
-def report_pickle(tmp_path_factory):
+def built_report():
     from opcount.report import build_report
 
-    path = tmp_path_factory.mktemp("report") / "report.pickle"
-    path.write_bytes(pickle.dumps(build_report(2)))
-    return path
+    return build_report(2)
 
 
 def _no_exchange(monkeypatch):
@@ -98,10 +96,10 @@ def test_a_file_saved_at_any_step_of_a_swap_survives(tmp_path, monkeypatch, gene
     assert _scratch(tmp_path) == []
 
 
-def test_a_report_force_keeps_files_saved_during_the_run(tmp_path, monkeypatch, report_pickle):
+def test_a_report_force_keeps_files_saved_during_the_run(tmp_path, monkeypatch, built_report):
     from opcount.report import write_report
 
-    report = pickle.loads(report_pickle.read_bytes())
+    report = built_report
     out = tmp_path / "rep"
     write_report(report, out, "markdown")
     (out / "figures" / "mine.png").write_bytes(b"my figure")
@@ -165,38 +163,39 @@ def test_stale_probes_of_killed_runs_go_with_the_next_run(tmp_path):
 
 # -- SIGKILL at every step of a commit --------------------------------------------------------------------
 
-_KILL_AT = textwrap.dedent("""
-    import errno, os, pickle, signal, sys
-    from opcount import atomic
-    steps, k, seen = {steps!r}, {k}, [0]
-    def hook(step):
-        if step.split(":")[0] in steps:
-            seen[0] += 1
-            if seen[0] == k:
-                os.kill(os.getpid(), signal.SIGKILL)
-    atomic.step_hook = hook
-    if {no_exchange!r}:
-        def refuse(a, b):
-            raise OSError(errno.ENOSYS, "no renameat2")
-        atomic.exchange = refuse
-    if {report!r}:
-        import opcount.report
-        with open({report!r}, "rb") as fh:
-            built = pickle.load(fh)
-        opcount.report.build_report = lambda dof, progress=None: built
-    sys.argv = ["opcount", *{argv!r}]
-    from opcount.cli import main
-    main()
-""")
+def _run_killed(argv, cwd, k, steps=("commit", "swap"), no_exchange=False, report=None) -> bool:
+    """Run `opcount ARGV` in a forked child (the imports done once, in the parent) that kills itself
+    with SIGKILL at the k-th step of its commit or swap (k = 0: never); True when it ran to its end."""
+    pid = os.fork()
+    if pid == 0:  # the child: no finally, no clean-up of pytest's runs after this
+        status = 1
+        try:
+            os.chdir(cwd)
+            seen = [0]
 
+            def hook(step):
+                if step.split(":")[0] in steps:
+                    seen[0] += 1
+                    if seen[0] == k:
+                        os.kill(os.getpid(), signal.SIGKILL)
 
-def _run_killed(argv, cwd, k, steps=("commit", "swap"), no_exchange=False, report=None):
-    script = _KILL_AT.format(steps=tuple(steps), k=k, no_exchange=no_exchange, argv=list(argv),
-                             report=str(report) if report else None)
-    proc = subprocess.run([sys.executable, "-c", script], cwd=cwd, env=ENV, timeout=180, capture_output=True,
-                          text=True)
-    assert proc.returncode in (0, -signal.SIGKILL), proc.stderr
-    return proc.returncode == 0
+            atomic.step_hook = hook
+            if no_exchange:
+                def refuse(a, b):
+                    raise OSError(errno.ENOSYS, "no renameat2")
+                atomic.exchange = refuse
+            if report is not None:
+                import opcount.report
+                opcount.report.build_report = lambda dof, progress=None: report
+            with open(os.devnull, "w") as sink:
+                sys.stdout = sys.stderr = sink
+                cli.main(list(argv), standalone_mode=False)
+            status = 0
+        finally:
+            os._exit(status)
+    _, status = os.waitpid(pid, 0)
+    assert os.WIFEXITED(status) and os.WEXITSTATUS(status) == 0 or os.WTERMSIG(status) == signal.SIGKILL, status
+    return os.WIFEXITED(status)
 
 
 def _outputs(root: Path, names) -> dict[str, bytes | None]:
@@ -207,7 +206,7 @@ _COMMITS = {
     # the two folders of sweep's outputs exercise the record in each (the first one's is the commit point)
     "sweep": (["sweep", "--dof", "2..3", "--form", "paper", "--format", "csv", "-o", "a/S.csv",
                "--plot", "b/S.png"], ["a/S.csv", "b/S.png"]),
-    "simulate": (["simulate", "--backend", "python", "--duration", "0.05", "--controller", "distributed",
+    "simulate": (["simulate", "--backend", "python", "--dof", "1", "--duration", "0.01", "--controller", "distributed",
                   "--csv", "a/sim.csv", "--plot", "a/sim.png", "-o", "a/sim.txt"],
                  ["a/sim.csv", "a/sim.png", "a/sim.txt"]),
 }
@@ -216,8 +215,13 @@ _COMMITS = {
 @pytest.mark.parametrize("command", sorted(_COMMITS))
 def test_sigkill_at_every_step_of_a_multi_file_commit(tmp_path, command):
     argv, names = _COMMITS[command]
-    for sub in ("a", "b"):
-        (tmp_path / sub).mkdir()
+    for folder in (tmp_path / "warm", tmp_path):  # once in this process: the children inherit its imports
+        for sub in ("a", "b"):
+            (folder / sub).mkdir(parents=True)
+    with pytest.MonkeyPatch.context() as m:
+        m.chdir(tmp_path / "warm")
+        assert CliRunner().invoke(cli, argv).exit_code == 0
+    shutil.rmtree(tmp_path / "warm")
     assert _run_killed(argv, tmp_path, 0)  # the new outputs, for reference
     new = _outputs(tmp_path, names)
     old = {n: f"OLD {n}\n".encode() for n in names}
@@ -244,7 +248,7 @@ def test_sigkill_at_every_step_of_a_multi_file_commit(tmp_path, command):
 
 
 @pytest.mark.parametrize("kind", ["generate", "generate-two-renames", "report"])
-def test_sigkill_at_every_step_of_a_folder_swap(tmp_path, kind, report_pickle):
+def test_sigkill_at_every_step_of_a_folder_swap(tmp_path, kind, built_report):
     if kind == "report":
         argv = ["report", "--dof", "2", "--out", "out", "--force"]
     else:
@@ -252,7 +256,10 @@ def test_sigkill_at_every_step_of_a_folder_swap(tmp_path, kind, report_pickle):
     no_exchange = kind == "generate-two-renames"
     out = tmp_path / "out"
     out.mkdir()
-    assert _run_killed(argv, tmp_path, 0, report=report_pickle)
+    if kind != "report":  # once in this process: the children inherit its imports
+        assert CliRunner().invoke(cli, [*argv[:-3], "--out", str(tmp_path / "warm")]).exit_code == 0
+        shutil.rmtree(tmp_path / "warm")
+    assert _run_killed(argv, tmp_path, 0, report=built_report)
     new = _snapshot(out)
     old = {n: b"OLD " + n.encode() + (b"\nGenerated by opcount\n" if kind != "report" else b"") for n in new}
     old["notes.txt"] = b"mine\n"
@@ -263,7 +270,7 @@ def test_sigkill_at_every_step_of_a_folder_swap(tmp_path, kind, report_pickle):
         for name, data in old.items():
             (out / name).parent.mkdir(parents=True, exist_ok=True)
             (out / name).write_bytes(data)
-        finished = _run_killed(argv, tmp_path, k, no_exchange=no_exchange, report=report_pickle)
+        finished = _run_killed(argv, tmp_path, k, no_exchange=no_exchange, report=built_report)
         at_once = _snapshot(out) if out.is_dir() else None
         remove_leftovers(tmp_path)  # what the next run into the parent folder does first
         after = _snapshot(out)
@@ -278,14 +285,17 @@ def test_sigkill_at_every_step_of_a_folder_swap(tmp_path, kind, report_pickle):
 
 # -- two concurrent runs writing the same outputs -----------------------------------------------------------
 
-_RUNS = {"A": ["sweep", "--dof", "2..3", "--form", "paper", "--format", "csv", "-o", "r.csv", "--plot", "p.png"],
-         "B": ["sweep", "--dof", "2..4", "--form", "paper", "--format", "csv", "-o", "r.csv", "--plot", "p.png"]}
+# The same work (so the two commits come at about the same time), different outputs.
+_RUNS = {label: ["sweep", "--dof", "2..3", "--form", "paper", "--add-cost", cost, "--format", "csv", "-o", "r.csv",
+                 "--eta-plot", "p.png"] for label, cost in (("A", "1"), ("B", "3"))}
 _ROUNDS = 20
 
 
 def _worker(label, barrier, folder):
     os.chdir(folder)
-    atomic.step_hook = lambda step: time.sleep(0.02) if step == "commit:renamed" else None  # a wide window
+    rng = random.Random(label)
+    # Wide windows of random length inside the commit: without the lock the renames would interleave.
+    atomic.step_hook = lambda step: time.sleep(rng.random() * 0.1) if step.startswith("commit:") else None
     status = 0
     try:
         for _ in range(_ROUNDS):
@@ -445,7 +455,8 @@ def test_a_mount_inside_the_folder_is_refused_and_its_data_kept(tmp_path):
     assert late["joint_3"] and len(late["aside"]) == 1 and late["data"] == ["precious"] and late["removed"] == []
     # The namespace has ended and its mount with it: the next run takes the set-aside tree apart.
     assert (tmp_path / late["aside"][0] / "data").is_dir()
-    assert len(remove_leftovers(tmp_path)) == 2 and _scratch(tmp_path) == []
+    removed = remove_leftovers(tmp_path)  # the record, after the tree it names was settled and removed
+    assert len(removed) == 1 and removed[0].endswith(".swap.late") and _scratch(tmp_path) == []
     assert (tmp_path / "late" / "joint_3.c").is_file() and (tmp_path / "late" / "data").is_dir()
 
 
