@@ -226,12 +226,13 @@ def _unlink(path) -> None:
 
 # -- leftovers of dead runs -----------------------------------------------------------------------------
 
-def remove_leftovers(folder: str | Path) -> list[str]:
+def remove_leftovers(folder: str | Path, wait: bool = True) -> list[str]:
     """Finish or undo what runs that were killed left in `folder` (their commit and swap records),
     then remove their scratch files; returns the names removed. Nothing of a live run and nothing
-    without opcount's scratch name (and, for a probe, a probe's contents) is touched."""
+    without opcount's scratch name (and, for a probe, a probe's contents) is touched. The folder
+    is locked meanwhile; with ``wait=False`` a folder another run holds is left for later."""
     gone: list[str] = []
-    with folder_lock([folder]) as locked:
+    with folder_lock([folder], wait=wait) as locked:
         if not locked:
             return gone  # another run is committing here: it tidies up itself
         try:
@@ -331,8 +332,8 @@ class OutputSet:
         given = path
         target = Path(os.path.abspath(check_writable(path)))
         folder = os.path.realpath(target.parent)
-        if folder not in self._tidied:
-            remove_leftovers(folder)
+        if folder not in self._tidied:  # not waiting: the commit tidies again, under the lock
+            remove_leftovers(folder, wait=False)
             self._tidied.add(folder)
         if isinstance(data, str):
             data = data.encode("utf-8")

@@ -210,7 +210,7 @@ write_generated(generate(3), {out!r}, force=True)
 """
 
 
-@pytest.mark.parametrize("k", [1, 2])
+@pytest.mark.parametrize("k", [1, 2, 3])  # the record's rewrite, the set-aside rename, the one into place
 def test_force_killed_between_renames_is_repaired_by_the_next_run(tmp_path, generations, k):
     old_code, new_code = generations
     out = tmp_path / "arm"
@@ -222,9 +222,10 @@ def test_force_killed_between_renames_is_repaired_by_the_next_run(tmp_path, gene
     assert subprocess.run([sys.executable, "-c", script], timeout=120, env=env).returncode == 9
     leftovers = _temps(tmp_path)
     assert leftovers  # the killed run could not clean up
-    if not out.exists():  # killed between the two renames: the marker says how to finish
-        marker = tmp_path / ".opcount-arm.swap"
-        assert json.loads(marker.read_text())["target"] == "arm"
+    assert out.exists() == (k != 3)
+    if not out.exists():  # killed between the two renames: the swap record says how to finish
+        [record] = [p for p in tmp_path.iterdir() if p.name.startswith(".~opcount.") and ".swap." in p.name]
+        assert json.loads(record.read_text())["target"] == "arm"
     write_generated(new_code, out, force=True)  # the next run repairs, then writes
     assert _snapshot(out) == new
     assert _temps(tmp_path) == []
