@@ -407,6 +407,7 @@ def _recover_commit(path: Path, record: dict) -> bool:
     """Finish (past its commit point) or drop a killed run's set; True when its records are gone."""
     records = [Path(p) for p in record.get("records", ())]
     entries = record.get("entries", ())
+    path = Path(os.path.realpath(path))  # the records name real folders
     if not records or path not in records:
         return False
     with folder_lock([p.parent for p in records], wait=False) as locked:

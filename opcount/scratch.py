@@ -54,13 +54,21 @@ def _check(pid: int, start: int, rand: str, kind: str) -> str:
     return hashlib.sha256(f"opcount-scratch/{pid}/{start}/{rand}/{kind}".encode()).hexdigest()[:8]
 
 
-def process_start(pid: int) -> int:
-    """The start time of process `pid` (clock ticks since boot), 0 where it cannot be read."""
+def _stat_fields(pid: int) -> list[bytes]:
+    """Fields 3.. of ``/proc/<pid>/stat`` (after the command name), [] where it cannot be read."""
     try:
         with open(f"/proc/{pid}/stat", "rb") as fh:
-            fields = fh.read().rsplit(b")", 1)[1].split()
+            return fh.read().rsplit(b")", 1)[1].split()
+    except (OSError, IndexError):
+        return []
+
+
+def process_start(pid: int) -> int:
+    """The start time of process `pid` (clock ticks since boot), 0 where it cannot be read."""
+    fields = _stat_fields(pid)
+    try:
         return int(fields[19])  # field 22 of stat(5); fields[0] is field 3
-    except (OSError, IndexError, ValueError):
+    except (IndexError, ValueError):
         return 0
 
 
@@ -86,7 +94,10 @@ def run_alive(pid: int, start: int) -> bool:
         return False
     except OSError:  # EPERM: someone else's process, alive
         pass
-    now = process_start(pid)
+    fields = _stat_fields(pid)
+    if fields[:1] in ([b"Z"], [b"X"]):  # ended, not yet reaped by its parent
+        return False
+    now = int(fields[19]) if len(fields) > 19 and fields[19].isdigit() else 0
     return not (start and now and now != start)  # a different start: the pid was reused
 
 

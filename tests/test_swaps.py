@@ -469,3 +469,19 @@ def test_replace_folder_refuses_a_mount_point_target_found_late(tmp_path, monkey
     with pytest.raises(InvalidInputError, match="is a mount point"):
         replace_folder(out, lambda staging, current: [])
     assert (out / "f.txt").read_text() == "mine" and _scratch(tmp_path) == []
+
+
+def test_scratch_names_are_recognized_by_their_check_and_their_run():
+    from opcount.scratch import parse_scratch, run_alive, scratch_name, this_run
+
+    name = scratch_name("tmp", "r" * 300)  # a long target name is shortened: the name fits in 255 bytes
+    assert len(name.encode()) <= 255 and parse_scratch(name).kind == "tmp" and not parse_scratch(name).stale()
+    pid, start, rand = name.split(".")[2:5]
+    forged = name.replace(rand, rand[::-1] if rand != rand[::-1] else "0" * 12)
+    assert parse_scratch(forged) is None and parse_scratch(".opcount-" + name) is None
+    assert parse_scratch(name.replace(".tmp.", ".old.", 1)) is None  # the check covers the kind too
+    child = subprocess.Popen([sys.executable, "-c", "pass"])
+    run = (child.pid, __import__("opcount.scratch").scratch.process_start(child.pid))
+    child.wait()
+    assert not run_alive(*run) and run_alive(*this_run())
+    assert not run_alive(os.getppid(), 1)  # a live pid with another start time: the pid was reused
