@@ -22,7 +22,7 @@ STAGES = ("base", "model", "dynamics", "counting", "analysis", "distributed", "c
           "plots", "report", "cli", "api")
 BASE_MODULES = {"opcount.errors", "opcount.export", "opcount.table", "opcount.version", "opcount.columns",
                 "opcount.quiet", "opcount.atomic", "opcount.interrupts", "opcount.paths", "opcount.escaping",
-                "opcount.arguments"}
+                "opcount.arguments", "opcount.scratch"}
 
 
 def module_name(path: Path) -> str:
