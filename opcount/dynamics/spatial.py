@@ -295,7 +295,6 @@ def outward_pass(chain: Chain, b: _Builder, num: _Snapper, param: Callable, S: A
     return Kinematics(qdd, axes, origins, W, DW, A, U, SQ, to_parent, to_child)
 
 
-@lru_cache(maxsize=64)
 def derive_chain(
     chain: Chain,
     *,
