@@ -18,7 +18,7 @@ ROOT = Path(__file__).resolve().parents[1]
 PACKAGE = ROOT / "opcount"
 
 #: The stages in pipeline order; a module may import its own stage and those before it.
-STAGES = ("base", "model", "dynamics", "counting", "analysis", "distributed", "codegen", "simulation",
+STAGES = ("base", "model", "dynamics", "counting", "analysis", "distributed", "codegen", "simulation", "runtime",
           "plots", "report", "cli", "api")
 BASE_MODULES = {"opcount.errors", "opcount.export", "opcount.table", "opcount.version", "opcount.columns",
                 "opcount.quiet", "opcount.atomic", "opcount.interrupts", "opcount.paths"}
