@@ -101,6 +101,7 @@ COMMANDS = {
     "derive": "Print the joint torques tau_i of the planar N-R arm.",
     "fit": "Fit cost models on --dof, judge them on --holdout (Eq. 3 done honestly).",
     "generate": "Write C99 controllers: joint_<i>.c per joint (Eq. 4), central.c, messages, header, Makefile.",
+    "run": "Run a scheme's controllers as one OS process per joint over ZeroMQ, and measure it against the model.",
     "report": "Reproduce the paper in one document: its printed numbers beside opcount's and the physics.",
     "simulate": "Simulate the arm under each controller, sampled every T_s, torques applied T_d later.",
     "sweep": "Counts, costs and eta_d for every N and form: one row per (N, form).",

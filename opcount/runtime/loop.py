@@ -7,9 +7,10 @@ Two clocks:
   at once: simulated time does not depend on how long the nodes took, so a run is reproducible).
 * `realtime`: cycle k samples at wall time t0 + k T_s (CLOCK_MONOTONIC); each torque is applied
   the moment it arrives (zero-order hold per joint) and the plant is integrated between events up
-  to the wall clock. Before the first torque of a joint arrives its torque is 0. A torque of cycle
-  k that arrives after the sample of cycle k + 1 is a deadline miss; a sample sent more than T_s
-  late is an overrun.
+  to the wall clock. Before the first torque of a joint arrives its torque is 0. A torque (one
+  joint, one cycle) that arrives more than T_s after its cycle's sample, or never, is a deadline
+  miss (`LoopRecord.misses` counts torques, up to N per cycle); a sample sent more than T_s after
+  its tick is an overrun of the plant process itself.
 
 Both return a `LoopRecord`: per cycle the samples sent, the stamps, the torques and when each
 arrived. Torque frames of the wrong version, size or cycle are refused and counted.
@@ -48,12 +49,19 @@ class LoopRecord:
     overruns: int = 0
 
 
+_ROWS = 64  # rows of the plant's trace buffer: a longer stretch is integrated in chunks
+
+
 def _integrate(step, x, tau, dt):
     if dt <= 0:
         return
     n = max(1, math.ceil(dt / MAX_PLANT_STEP))
-    if step(tau, dt / n, n, 0) >= 0:
-        raise RunFault("the plant's state is no longer finite (the arm diverged)")
+    h = dt / n
+    while n > 0:
+        chunk = min(n, _ROWS)
+        if step(tau, h, chunk, 0) >= 0:
+            raise RunFault("the plant's state is no longer finite (the arm diverged)")
+        n -= chunk
 
 
 def _send_samples(nodes: NodeSet, k: int, q, qd, q_des, qd_des, qdd_des) -> None:
@@ -91,7 +99,7 @@ def _new_record(clock, ts, cycles, n) -> LoopRecord:
 def lockstep(nodes: NodeSet, plant, x0, trajectory, ts: float, cycles: int, progress=None) -> LoopRecord:
     n = nodes.dof
     x = np.array(x0, dtype=float)
-    step = plant.integrator(x, np.zeros((max(1, math.ceil(ts / MAX_PLANT_STEP)), 2 * n)))
+    step = plant.integrator(x, np.zeros((_ROWS, 2 * n)))
     rec = _new_record("lockstep", ts, cycles, n)
     poller = _poller(nodes)
     ks = range(cycles)
@@ -132,7 +140,7 @@ def lockstep(nodes: NodeSet, plant, x0, trajectory, ts: float, cycles: int, prog
 def realtime(nodes: NodeSet, plant, x0, trajectory, ts: float, cycles: int, progress=None) -> LoopRecord:
     n = nodes.dof
     x = np.array(x0, dtype=float)
-    step = plant.integrator(x, np.zeros((max(1, math.ceil(ts / MAX_PLANT_STEP)) + 1, 2 * n)))
+    step = plant.integrator(x, np.zeros((_ROWS, 2 * n)))
     rec = _new_record("realtime", ts, cycles, n)
     poller = _poller(nodes)
     tau = [0.0] * n

@@ -13,8 +13,9 @@ Per cycle k:
   tasks and messages) and one torque hop;
 * **period**: between the plant's sends of cycles k and k + 1 (in lock-step that is the latency
   plus the plant's own step; in real time it is the clock's T_s with its jitter);
-* **busiest node**: per node the time it spent in the generated C, sending and actuating (not
-  waiting), the largest node's; the timing model's pipelined period is its counterpart.
+* **busiest node**: per node the time it spent in the generated C (its compute tasks, called
+  through cffi), the largest node's; its counterpart is the model's busiest processor (the
+  model's period is the busiest resource, processor or link, and assumes pipelined cycles).
 
 With a `Calibration` the prediction is `opcount.distributed.timing.time_plan` of the same Plan
 with the calibrated constants, plus the sample hop (5 scalars) and the torque hop (1 scalar):
@@ -69,7 +70,8 @@ class Measurement:
             out.update({"predicted_latency": self.predicted["latency"],
                         "latency_ratio": lat["median"] / self.predicted["latency"],
                         "predicted_period": self.predicted["period"],
-                        "busiest_ratio": busy["median"] / self.predicted["period"]})
+                        "predicted_busiest_cpu": self.predicted["busiest_cpu"],
+                        "busiest_ratio": busy["median"] / self.predicted["busiest_cpu"]})
         return out
 
     def to_dict(self) -> dict:
@@ -103,8 +105,6 @@ def measure(plan: Plan, configs: list[dict], record, reports: list[dict], calibr
                 op = action[0]
                 if op == "call":
                     compute.setdefault(action[1], []).append((t1 - t0) * 1e-9)
-                    total += t1 - t0
-                elif op in ("send", "actuate"):
                     total += t1 - t0
                 elif op == "recv":
                     transit.setdefault(names[action[1]], []).append((t1 - sent) * 1e-9)

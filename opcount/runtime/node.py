@@ -149,8 +149,9 @@ class Node:
         return sock
 
     def close(self) -> None:
-        for sock in (self.control, self.torque, self.samples, *self.inbound.values(), *self.outbound.values()):
+        for sock in (self.torque, self.samples, *self.inbound.values(), *self.outbound.values()):
             sock.close(0)
+        self.control.close()  # with its own linger: close(0) would drop the REPORT still queued
         self.ctx.term()
 
     # --- receiving -----------------------------------------------------------------------------

@@ -19,7 +19,6 @@ with the same library's one-process function (``opc_recursive_control``,
 from __future__ import annotations
 
 import math
-import os
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -76,7 +75,6 @@ class RunResult:
     messages: list
     measurement: Measurement
     pids: dict = field(default_factory=dict)
-    observed: list = field(default_factory=list)
 
     @property
     def max_deviation(self) -> float:
@@ -229,8 +227,9 @@ def run_controller(arm, form: str = "recursive", transport: str = "ipc", ts: flo
         See `opcount.runtime.loop`.
     timeout : float
         Deadline of every receive (s).
-    calibration : opcount.runtime.calibrate.Calibration, optional
-        Makes `measurement` carry the timing model's prediction beside what was measured.
+    calibration : opcount.runtime.calibrate.Calibration or "auto", optional
+        Makes `measurement` carry the timing model's prediction beside what was measured;
+        ``"auto"`` calibrates first (`opcount.runtime.calibrate.calibrate`).
     progress : callable, optional
         Wraps the cycles (a progress bar).
     probe : callable, optional
@@ -259,6 +258,10 @@ def run_controller(arm, form: str = "recursive", transport: str = "ipc", ts: flo
     def body(nodes):
         return loop(nodes, plant, scenario.initial_state(), scenario.trajectory, float(ts), cycles, progress)
 
+    if calibration == "auto":
+        from .calibrate import calibrate
+
+        calibration = calibrate(plan, configs, lib, params, transport)
     record, reports, pids = supervise(configs, transport, body, timeout=timeout, probe=probe)
     reference = reference_torques(lib, form, params, scenario.kp, scenario.kv, record.samples) \
         if clock == "lockstep" else None
@@ -271,10 +274,5 @@ def run_controller(arm, form: str = "recursive", transport: str = "ipc", ts: flo
                          "received": reports[ch[2] - 1]["received"].get(name, 0)})
     label = work.name
     measurement = measure(plan, configs, record, reports, calibration)
-    observed = []
     return RunResult(form, transport, clock, plan.dof, cycles, float(ts), label, record, reports, reference,
-                     messages, measurement, pids, observed)
-
-
-def _cpu_count() -> int:
-    return os.cpu_count() or 1
+                     messages, measurement, pids)

@@ -52,7 +52,7 @@ class NodeSet:
     pids: dict = field(default_factory=dict)
     stderr: list = field(default_factory=list)
     timeout: float = 5.0
-    observed: list = field(default_factory=list)  # what a probe saw while the run was on (tests)
+    endpoints: dict = field(default_factory=dict)  # node -> its HELLO (sample and inbound link endpoints)
 
     def check_alive(self) -> None:
         for j, proc in enumerate(self.procs, start=1):
@@ -100,7 +100,7 @@ def supervise(configs: list[dict], transport: str, body, timeout: float = 5.0, s
 
     Returns ``(body's result, the nodes' reports, pids)``. `configs` are the node configurations
     without the endpoints and folders this function adds. `probe(nodes)`, if given, is called once
-    every node is READY (a test looks at the process table there).
+    every node is READY (a test looks at the process table, or sends a bad frame, there).
     """
     if transport not in TRANSPORTS:
         raise OpcountError(f"unknown transport {transport!r}; choose from {', '.join(TRANSPORTS)}")
@@ -139,6 +139,7 @@ def supervise(configs: list[dict], transport: str, body, timeout: float = 5.0, s
             nodes.procs = procs
             hellos = _gather(nodes, wire.HELLO, startup, "HELLO")
             nodes.pids = {j: hellos[j]["pid"] for j in hellos}
+            nodes.endpoints = hellos
             for j in range(1, dof + 1):
                 s = socket(zmq.PUSH)
                 s.setsockopt(zmq.SNDTIMEO, int(1000 * timeout))
@@ -149,7 +150,7 @@ def supervise(configs: list[dict], transport: str, body, timeout: float = 5.0, s
                 nodes.samples[j - 1].send(wire.encode_json(wire.CONNECT, 0, {"links": out}))
             _gather(nodes, wire.READY, startup, "READY")
             if probe is not None:
-                nodes.observed.append(probe(nodes))
+                probe(nodes)
             result = body(nodes)
             for s in nodes.samples:
                 s.send(wire.encode_json(wire.STOP, 0, {}))
@@ -174,8 +175,12 @@ def _gather(nodes: NodeSet, kind: int, timeout: float, what: str, exits_ok: bool
     while len(got) < nodes.dof:
         left = deadline - time.monotonic()
         if left <= 0:
-            missing = ", ".join(f"K{j}" for j in range(1, nodes.dof + 1) if j not in got)
-            raise RunFault(f"no {what} from {missing} within {timeout:g} s")
+            missing = [j for j in range(1, nodes.dof + 1) if j not in got]
+            why = "; ".join(f"K{j} exited with status {nodes.procs[j - 1].poll()}: "
+                            f"{_last_line(nodes.stderr[j - 1])}" for j in missing
+                            if nodes.procs[j - 1].poll() is not None)
+            raise RunFault(f"no {what} from {', '.join(f'K{j}' for j in missing)} within {timeout:g} s"
+                           + (f" ({why})" if why else ""))
         frame = nodes.control_frames(min(left, 0.2))
         if frame is None:
             if not exits_ok:
