@@ -15,7 +15,6 @@ import time
 from pathlib import Path
 
 import numpy as np
-import pinocchio as pin
 import pytest
 from click.testing import CliRunner
 from test_spatial import URDFS, pin_from_urdf, pin_torques
@@ -234,9 +233,11 @@ def test_realtime_run_applies_every_torque_and_counts_misses():
     run = run_controller(3, "recursive", clock="realtime", ts=4e-3, cycles=25)
     assert run.record.clock == "realtime" and run.reference is None
     assert (run.record.arrived > 0).all() and np.isfinite(run.record.torques).all()
-    assert isinstance(run.record.misses, int) and 0 <= run.record.misses <= 3 * 25  # torques, not cycles
-    mean_period = (run.record.sent[-1] - run.record.sent[0]) * 1e-9 / 24
-    assert abs(mean_period - 4e-3) < 5e-4  # the wall clock held T_s on average (each sample may be late)
+    assert run.cycles + run.record.skipped == 25 and run.cycles >= 2
+    assert isinstance(run.record.misses, int) and 0 <= run.record.misses <= 3 * run.cycles  # torques, not cycles
+    ticks = np.round(run.record.times / 4e-3)
+    assert (np.diff(ticks) >= 1).all() and np.allclose(run.record.times, ticks * 4e-3)  # sampled on the clock
+    assert all(r["cycles"] == run.cycles for r in run.reports)
     plan_counts(run)
     assert not node_children()
 
@@ -292,3 +293,31 @@ def test_cli_run_bad_input_one_line_exit_2(tmp_path, args, words):
     assert len(lines) == 1 and words in lines[0]
     assert not out.exists()
     assert not node_children()
+
+
+def test_ctrl_c_stops_opcount_run_and_every_node():
+    """SIGINT to `opcount run` while its nodes run: it exits with 128 + 2 and no node survives."""
+    import signal
+    import subprocess
+    import sys
+
+    proc = subprocess.Popen([sys.executable, "-m", "opcount", "run", "--cycles", "10000000", "--no-calibrate",
+                             "--format", "json"], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 60
+        nodes = {}
+        while time.monotonic() < deadline and len(nodes) < 3:
+            nodes = {p: c for p, c in children(proc.pid).items() if "opcount.runtime.node" in c}
+            time.sleep(0.05)
+        assert len(nodes) == 3, "the nodes never started"
+        time.sleep(0.3)  # cycles running
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert proc.returncode == 130, err
+    assert len(err.strip().splitlines()) == 1
+    for pid in nodes:
+        assert not Path(f"/proc/{pid}").exists() or "Z" in Path(f"/proc/{pid}/stat").read_text().split()[2]

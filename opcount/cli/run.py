@@ -142,7 +142,8 @@ def command(dof, form, transport, clock, ts, cycles, duration, timeout, calibrat
     if run.refused:
         notes.append("refused frames: " + ", ".join(f"{k} {v}" for k, v in sorted(run.refused.items())))
     if clock == "realtime":
-        notes.append(f"deadline misses: {run.record.misses}, overruns of the plant: {run.record.overruns}")
+        notes.append(f"deadline misses (torques later than T_s): {run.record.misses}; ticks skipped with a cycle "
+                     f"still in flight: {run.record.skipped}; overruns of the plant: {run.record.overruns}")
     if calibration is not None:
         c = calibration
         notes.append(f"calibration ({transport}): hop {c.hop_latency * 1e6:.1f} µs + {c.per_scalar * 1e9:.2f} ns per "

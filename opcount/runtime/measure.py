@@ -55,6 +55,7 @@ class Measurement:
     transit: dict  # message task (or "sample K<j>") -> transit times
     predicted: dict = field(default_factory=dict)
     calibration: dict = field(default_factory=dict)
+    insitu: dict = field(default_factory=dict)
 
     @property
     def jitter(self) -> float:
@@ -66,6 +67,10 @@ class Measurement:
         lat, per, busy = stats(self.latency), stats(self.period), stats(self.busiest)
         out = {"latency_median": lat["median"], "latency_p99": lat["p99"], "period_median": per["median"],
                "period_p99": per["p99"], "jitter": self.jitter, "busiest_node_median": busy["median"]}
+        if self.insitu:
+            out.update({"insitu_predicted_latency": self.insitu["latency"],
+                        "insitu_measured_latency": self.insitu["measured_latency"],
+                        "insitu_ratio": self.insitu["measured_latency"] / self.insitu["latency"]})
         if self.predicted:
             out.update({"predicted_latency": self.predicted["latency"],
                         "latency_ratio": lat["median"] / self.predicted["latency"],
@@ -79,7 +84,7 @@ class Measurement:
                 "busiest_node": stats(self.busiest),
                 "compute": {k: stats(v) for k, v in self.compute.items()},
                 "transit": {k: stats(v) for k, v in self.transit.items()},
-                "predicted": self.predicted, "calibration": self.calibration}
+                "predicted": self.predicted, "calibration": self.calibration, "insitu": self.insitu}
 
 
 def measure(plan: Plan, configs: list[dict], record, reports: list[dict], calibration=None) -> Measurement:
@@ -116,5 +121,61 @@ def measure(plan: Plan, configs: list[dict], record, reports: list[dict], calibr
     if calibration is not None:
         predicted = calibration.predict(plan)
         cal = calibration.to_dict()
+    insitu = insitu_prediction(plan, configs, record, reports) if cycles >= 8 else {}
     return Measurement(latency, joint, period, busiest, busy, {k: np.array(v) for k, v in compute.items()},
-                       {k: np.array(v) for k, v in transit.items()}, predicted, cal)
+                       {k: np.array(v) for k, v in transit.items()}, predicted, cal, insitu)
+
+
+def insitu_prediction(plan: Plan, configs: list[dict], record, reports: list[dict]) -> dict:
+    """The timing model with constants measured in the first half of the run's own cycles,
+    against the latency of the second half (held out).
+
+    From the first half: hop_latency and per_scalar by least squares of each message's transit
+    time against its scalar count (every message of every cycle), time_per_unit as the summed
+    median durations of the compute tasks over their summed costs, the sample hop as the median
+    over nodes and cycles of a sample's transit and the torque hop as the median time from a
+    node's actuation stamp to the plant reading the torque. What this prediction gets right and
+    the a-priori one does not is the effect of running the nodes together on this machine (more
+    processes than cores, cold caches after each wait); what both share is the Plan's critical path.
+    """
+    from ..distributed.timing import TimingModel, time_plan
+
+    cycles = len(record.sent)
+    half = cycles // 2
+    xs, ys, samples, torque = [], [], [], []
+    compute: dict[str, list] = {}
+    for j, (cfg, rep) in enumerate(zip(configs, reports), start=1):
+        actions = cfg["actions"]
+        for k, row in enumerate(rep["stamps"][:half]):
+            for a, action in enumerate(actions):
+                t0, t1, sent = row[3 * a: 3 * a + 3]
+                if action[0] == "recv":
+                    xs.append(len(action[3]))
+                    ys.append((t1 - sent) * 1e-9)
+                elif action[0] == "sample":
+                    samples.append((t1 - sent) * 1e-9)
+                elif action[0] == "call":
+                    compute.setdefault(action[1], []).append((t1 - t0) * 1e-9)
+                elif action[0] == "actuate" and record.arrived[k, j - 1]:
+                    torque.append((int(record.arrived[k, j - 1]) - t0) * 1e-9)
+    if len(set(xs)) > 1:
+        slope, intercept = np.polyfit(np.array(xs, float), np.array(ys), 1)
+        hop, per_scalar = max(0.0, float(intercept)), max(0.0, float(slope))
+    else:
+        hop, per_scalar = (float(np.median(ys)) if ys else 0.0), 0.0
+    by_name = plan.by_name
+    cost = sum(float(by_name[name].ops.cost(1, 4)) for name in compute)
+    tpu = sum(float(np.median(v)) for v in compute.values()) / cost if cost else 0.0
+    model = TimingModel(tpu, hop, per_scalar)
+    r = time_plan(plan, model)
+    sample_hop, torque_hop = float(np.median(samples)), float(np.median(torque))
+    held = np.asarray(latency_of(record))[half:]
+    return {"hop_latency": hop, "per_scalar": per_scalar, "time_per_unit": tpu, "sample_hop": sample_hop,
+            "torque_hop": torque_hop, "latency": sample_hop + float(r.latency) + torque_hop,
+            "measured_latency": float(np.nanmedian(held)), "fitted_cycles": half, "held_out_cycles": cycles - half}
+
+
+def latency_of(record) -> np.ndarray:
+    arrived = record.arrived.astype(float)
+    arrived[record.arrived == 0] = np.nan
+    return np.nanmax((arrived - record.sent[:, None]) * 1e-9, axis=1)

@@ -112,7 +112,7 @@ class RunResult:
                 "clock": self.clock, "cycles": self.cycles, "ts": self.ts,
                 "node_pids": [r["pid"] for r in self.reports],
                 "max_deviation": self.max_deviation, "deadline_misses": self.record.misses,
-                "overruns": self.record.overruns, "refused": self.refused,
+                "skipped_ticks": self.record.skipped, "overruns": self.record.overruns, "refused": self.refused,
                 **self.measurement.summary()}
 
     def to_dict(self) -> dict:
@@ -263,6 +263,7 @@ def run_controller(arm, form: str = "recursive", transport: str = "ipc", ts: flo
 
         calibration = calibrate(plan, configs, lib, params, transport)
     record, reports, pids = supervise(configs, transport, body, timeout=timeout, probe=probe)
+    cycles = len(record.sent)  # in real time, ticks at which a cycle was still in flight sampled nothing
     reference = reference_torques(lib, form, params, scenario.kp, scenario.kv, record.samples) \
         if clock == "lockstep" else None
     messages = []

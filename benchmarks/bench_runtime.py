@@ -1,0 +1,76 @@
+"""The distributed controller run for real, measured beside the calibrated timing model (run by hand).
+
+    python benchmarks/bench_runtime.py [--reps R] [--cycles C] [--transport ipc|tcp] [--ur5] [N ...]
+
+For each arm (the planar N-R arms given, default 3 and 6; the UR5 from example-robot-data with
+--ur5) and scheme (recursive, central, cse) it runs R lock-step runs of C cycles, one process per
+joint, each after a fresh calibration (`opcount.runtime.calibrate`), and prints the median over
+the runs of: the loop latency measured (median and p99 per run) and predicted, their ratio, the
+busiest processor's compute per cycle measured and predicted, the period held (lock-step: not
+pipelined) and the model's pipelined period; the spread is min..max over the R runs.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sysconfig
+from pathlib import Path
+
+import numpy as np
+
+from opcount.runtime.calibrate import calibrate_transport
+from opcount.runtime.runner import run_controller
+
+FORMS = ("recursive", "central", "cse")
+
+
+def ur5():
+    from opcount.model.urdf import chain_from_urdf
+
+    robots = Path(sysconfig.get_paths()["purelib"]) / "cmeel.prefix" / "share" / "example-robot-data" / "robots"
+    return chain_from_urdf(robots / "ur_description" / "urdf" / "ur5_robot.urdf", tip="tool0")
+
+
+def one(arm, form, cycles, transport):
+    calibrate_transport.cache_clear()
+    run = run_controller(arm, form, transport, cycles=cycles, calibration="auto")
+    assert run.max_deviation <= 1e-12
+    s = run.summary()
+    return {"lat": s["latency_median"], "p99": s["latency_p99"], "pred": s["predicted_latency"],
+            "ratio": s["latency_ratio"], "busy": s["busiest_node_median"], "busy_pred": s["predicted_busiest_cpu"],
+            "period": s["period_median"], "model_period": s["predicted_period"],
+            "hop": run.measurement.calibration["hop_latency"], "insitu": s["insitu_predicted_latency"],
+            "insitu_ratio": s["insitu_ratio"]}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("dofs", nargs="*", type=int, default=[3, 6])
+    ap.add_argument("--reps", type=int, default=5)
+    ap.add_argument("--cycles", type=int, default=300)
+    ap.add_argument("--transport", default="ipc")
+    ap.add_argument("--ur5", action="store_true")
+    args = ap.parse_args()
+    arms = [(f"{n}R", n) for n in args.dofs] + ([("UR5", ur5())] if args.ur5 else [])
+    print(f"cores {os.cpu_count()}, load average {' '.join(f'{x:.2f}' for x in os.getloadavg())}, "
+          f"{args.transport}, {args.reps} runs x {args.cycles} cycles (µs; median over runs [min..max])")
+    head = ("arm", "form", "hop", "latency", "p99", "predicted", "ratio", "busiest", "pred", "period", "model period",
+            "in-situ predicted", "in-situ ratio")
+    print(" | ".join(head))
+    for label, arm in arms:
+        for form in FORMS:
+            rows = [one(arm, form, args.cycles, args.transport) for _ in range(args.reps)]
+
+            def cell(key, scale=1e6, fmt="{:.0f}", rows=rows):
+                v = np.array([r[key] for r in rows]) * scale
+                return f"{fmt.format(np.median(v))} [{fmt.format(v.min())}..{fmt.format(v.max())}]"
+
+            print(" | ".join([label, form, cell("hop"), cell("lat"), cell("p99"), cell("pred"),
+                              cell("ratio", 1, "{:.2f}"), cell("busy", 1e6, "{:.1f}"),
+                              cell("busy_pred", 1e6, "{:.1f}"), cell("period"), cell("model_period"),
+                              cell("insitu"), cell("insitu_ratio", 1, "{:.2f}")]), flush=True)
+
+
+if __name__ == "__main__":
+    main()
