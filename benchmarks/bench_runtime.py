@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
+from opcount.model.arm import default_arm
 from opcount.runtime.calibrate import calibrate_transport
 from opcount.runtime.runner import run_controller
 
@@ -44,6 +45,30 @@ def one(arm, form, cycles, transport):
             "insitu_ratio": s["insitu_ratio"]}
 
 
+def closed_loop(arm, form, duration, transport):
+    """A real-time run's RMS tracking error beside `opcount simulate` with the run's measured
+    median period as T_s and median latency as T_d (the central controller: the same torques)."""
+    from opcount.simulation.simulate import Timing, default_scenario, simulate
+
+    calibrate_transport.cache_clear()
+    probe = run_controller(arm, form, transport, cycles=100, calibration="auto")
+    ts = 2 * probe.measurement.predicted["latency"]
+    run = run_controller(arm, form, transport, ts=ts, duration=duration, clock="realtime")
+    rec = run.record
+    err = rec.samples[:, 2, :] - rec.samples[:, 0, :]
+    rms_run = float(np.sqrt(np.mean(err ** 2)))
+    s = run.summary()
+    period, td = s["period_median"], s["latency_median"]
+    sim = simulate(default_scenario(arm, duration=duration), ["central"], Timing(ts=period, td=min(td, period)),
+                   comparisons=False)
+    e = sim.run("central").error
+    rms_sim = float(np.sqrt(np.mean(np.asarray(e) ** 2)))
+    print(f"closed loop {form}: T_s asked {ts * 1e6:.0f} µs, {run.cycles} cycles sampled, {rec.skipped} ticks skipped, "
+          f"{rec.misses} torques late; measured period {period * 1e6:.0f} µs, latency {td * 1e6:.0f} µs; "
+          f"RMS error real time {rms_run:.3g} rad, simulate at the measured T_s/T_d {rms_sim:.3g} rad "
+          f"(ratio {rms_run / rms_sim:.2f})", flush=True)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("dofs", nargs="*", type=int, default=[3, 6])
@@ -51,7 +76,15 @@ def main() -> None:
     ap.add_argument("--cycles", type=int, default=300)
     ap.add_argument("--transport", default="ipc")
     ap.add_argument("--ur5", action="store_true")
+    ap.add_argument("--closed-loop", type=float, default=None, metavar="SECONDS",
+                    help="instead: a real-time run of SECONDS per scheme beside simulate at the measured T_s, T_d")
     args = ap.parse_args()
+    if args.closed_loop:
+        for label, arm in [(f"{n}R", n) for n in args.dofs] + ([("UR5", ur5())] if args.ur5 else []):
+            print(label, f"load average {os.getloadavg()[0]:.2f}")
+            for form in FORMS:
+                closed_loop(default_arm(arm) if isinstance(arm, int) else arm, form, args.closed_loop, args.transport)
+        return
     arms = [(f"{n}R", n) for n in args.dofs] + ([("UR5", ur5())] if args.ur5 else [])
     print(f"cores {os.cpu_count()}, load average {' '.join(f'{x:.2f}' for x in os.getloadavg())}, "
           f"{args.transport}, {args.reps} runs x {args.cycles} cycles (µs; median over runs [min..max])")
