@@ -321,3 +321,13 @@ def test_ctrl_c_stops_opcount_run_and_every_node():
     assert len(err.strip().splitlines()) == 1
     for pid in nodes:
         assert not Path(f"/proc/{pid}").exists() or "Z" in Path(f"/proc/{pid}/stat").read_text().split()[2]
+
+
+def test_lockstep_dh_chain_with_a_prismatic_joint():
+    from opcount.model.dh import load_dh_toml
+
+    chain = load_dh_toml(Path(__file__).parent / "data" / "dh_random_standard_rprr.toml")
+    run = run_controller(chain, "cse", cycles=5)
+    assert run.dof == 4 and run.max_deviation <= 1e-12
+    plan_counts(run)
+    neighbours_only(run)
