@@ -6,7 +6,6 @@ import math
 
 import click
 
-from ..errors import InvalidInputError
 from ..export import check_distinct_outputs, check_writable
 from .chain_options import chain_from_options, chain_options
 from .options import DEFAULT_DOF, checked, dof_option, output_options
@@ -157,28 +156,12 @@ def command(dof, form, transport, clock, ts, cycles, duration, timeout, calibrat
 
 
 def _plan(arm, form):
-    from ..distributed.communication import communication_plan
-    from ..distributed.workload import workload
+    from ..runtime.runner import prepare
 
-    return communication_plan(workload(arm, control_law=True), form, control_law=True)
+    return prepare(arm, form).plan
 
 
 def _calibrate(arm, form, transport):
-    from ..runtime.calibrate import calibrate
-    from ..runtime.library import controller_library
-    from ..runtime.runner import node_configs, parameter_bytes, resolve_arm
-    from ..simulation.simulate import default_scenario
+    from ..runtime.runner import calibrate_for
 
-    plant_arm, key = resolve_arm(arm)
-    from ..distributed.workload import workload
-
-    work = workload(plant_arm if key is plant_arm else key, control_law=True)
-    plan = _plan(arm, form)
-    lib = controller_library(key, form)
-    params = parameter_bytes(lib, plant_arm)
-    scenario = default_scenario(plant_arm)
-    try:
-        return calibrate(plan, node_configs(plan, work, lib, params, scenario.kp, scenario.kv), lib, params,
-                         transport)
-    except InvalidInputError:
-        raise
+    return calibrate_for(arm, form, transport)

@@ -34,7 +34,8 @@ from .loop import LoopRecord, lockstep, realtime
 from .measure import Measurement, measure
 from .supervisor import TRANSPORTS, supervise
 
-__all__ = ["RUN_FORMS", "CLOCKS", "RunResult", "run_controller", "resolve_arm", "check_run_options"]
+__all__ = ["RUN_FORMS", "CLOCKS", "RunResult", "Prepared", "prepare", "calibrate_for", "run_controller", "resolve_arm",
+           "check_run_options", "node_configs", "parameter_bytes", "reference_torques"]
 
 #: Schemes the runtime runs: the paper's per-joint scheme (cse; tree runs the same C), central, recursive.
 RUN_FORMS = ("cse", "tree", "central", "recursive")
@@ -210,6 +211,43 @@ def reference_torques(lib: ControllerLibrary, form: str, params: bytes, kp, kv, 
     return out
 
 
+@dataclass(frozen=True)
+class Prepared:
+    """Everything a run of `form` on an arm needs before any process starts."""
+
+    plant_arm: PlanarArm | Chain
+    work: object
+    plan: object
+    lib: ControllerLibrary
+    params: bytes
+    scenario: object
+    configs: list
+
+
+def prepare(arm, form: str) -> Prepared:
+    """Derive, plan, compile (once) and assign `form` on `arm` (see `run_controller`)."""
+    from ..simulation.simulate import default_scenario
+
+    if form not in RUN_FORMS:
+        raise InvalidInputError(f"form {form!r} is not run; choose from {', '.join(RUN_FORMS)}")
+    plant_arm, key = resolve_arm(arm)
+    work = workload(plant_arm if isinstance(plant_arm, Chain) else key, control_law=True)
+    plan = communication_plan(work, form, control_law=True)
+    lib = controller_library(key, form)
+    params = parameter_bytes(lib, plant_arm)
+    scenario = default_scenario(plant_arm)
+    configs = node_configs(plan, work, lib, params, scenario.kp, scenario.kv)
+    return Prepared(plant_arm, work, plan, lib, params, scenario, configs)
+
+
+def calibrate_for(arm, form: str, transport: str = "ipc"):
+    """The calibration (`opcount.runtime.calibrate.calibrate`) of `form` on `arm` over `transport`."""
+    from .calibrate import calibrate
+
+    p = prepare(arm, form)
+    return calibrate(p.plan, p.configs, p.lib, p.params, transport)
+
+
 def run_controller(arm, form: str = "recursive", transport: str = "ipc", ts: float = 1e-3,
                    cycles: int | None = None, duration: float | None = None, clock: str = "lockstep",
                    timeout: float = 5.0, calibration=None, progress=None, probe=None) -> RunResult:
@@ -235,16 +273,10 @@ def run_controller(arm, form: str = "recursive", transport: str = "ipc", ts: flo
     probe : callable, optional
         ``probe(nodes)`` once every node is ready (tests look at the process table there).
     """
-    from ..simulation.simulate import default_scenario
-
     cycles = check_run_options(form, transport, clock, ts, cycles, duration)
-    plant_arm, key = resolve_arm(arm)
-    work = workload(plant_arm if isinstance(plant_arm, Chain) else key, control_law=True)
-    plan = communication_plan(work, form, control_law=True)
-    lib = controller_library(key, form)
-    params = parameter_bytes(lib, plant_arm)
-    scenario = default_scenario(plant_arm)
-    configs = node_configs(plan, work, lib, params, scenario.kp, scenario.kv)
+    p = prepare(arm, form)
+    plant_arm, work, plan, lib, params, scenario, configs = (p.plant_arm, p.work, p.plan, p.lib, p.params,
+                                                              p.scenario, p.configs)
     if isinstance(plant_arm, Chain):
         from ..simulation.chain import make_chain_plant
 
