@@ -12,6 +12,12 @@
   so a scheme's total compute is right; the per-call overhead this averages in is reported
   apart (`per_call`, the intercept of time against cost).
 
+Each measurement is taken **cold**: after `GAP` (1 ms) asleep, as a node sleeps in its poll
+between its turns of a cycle. Measured back to back instead (hot, also reported), a hop was
+63 µs against 88 µs cold, and a node's compute call 2.8 µs against 14 µs, on this machine under
+load: a process that has just woken runs on cold caches, and the one it talks to must be woken
+too. The run's nodes meet the cold figures, so the prediction uses them.
+
 `Calibration.predict(plan)` prices the Plan with `opcount.distributed.timing.time_plan` and adds
 the loop's two hops (the sample to each node, 5 scalars; the torque back, 1 scalar).
 """
@@ -38,7 +44,9 @@ from .supervisor import RunFault, _reap
 
 __all__ = ["Calibration", "calibrate_transport", "calibrate_compute", "calibrate"]
 
-SIZES = (1, 2, 4, 8, 16, 32, 64)
+SIZES = (1, 4, 16, 64)
+#: Seconds asleep before each calibration measurement (see the module docstring).
+GAP = 1e-3
 
 
 @dataclass(frozen=True)
@@ -51,6 +59,9 @@ class Calibration:
     time_per_unit: float
     per_call: float = 0.0
     hop_spread: float = 0.0  # p90 - p10 of the one-scalar hop
+    hot_hop_latency: float = 0.0  # the same measured back to back (for comparison; not used)
+    hot_time_per_unit: float = 0.0
+    gap: float = GAP
 
     @property
     def model(self) -> TimingModel:
@@ -69,12 +80,15 @@ class Calibration:
 
     def to_dict(self) -> dict:
         return {"transport": self.transport, "hop_latency": self.hop_latency, "per_scalar": self.per_scalar,
-                "time_per_unit": self.time_per_unit, "per_call": self.per_call, "hop_spread": self.hop_spread}
+                "time_per_unit": self.time_per_unit, "per_call": self.per_call, "hop_spread": self.hop_spread,
+                "hot_hop_latency": self.hot_hop_latency, "hot_time_per_unit": self.hot_time_per_unit,
+                "gap": self.gap}
 
 
-@lru_cache(maxsize=4)
-def calibrate_transport(transport: str = "ipc", repeats: int = 300, timeout: float = 10.0) -> tuple:
-    """(hop_latency, per_scalar, spread of the 1-scalar hop) of `transport` on this machine."""
+@lru_cache(maxsize=8)
+def calibrate_transport(transport: str = "ipc", repeats: int = 150, timeout: float = 10.0, gap: float = GAP) -> tuple:
+    """(hop_latency, per_scalar, spread of the 1-scalar hop) of `transport` on this machine, each
+    round trip after `gap` seconds asleep (0: back to back)."""
     ctx = zmq.Context()
     pull, push = ctx.socket(zmq.PULL), ctx.socket(zmq.PUSH)
     for s in (pull, push):
@@ -96,6 +110,8 @@ def calibrate_transport(transport: str = "ipc", repeats: int = 300, timeout: flo
                 values = [0.5] * size
                 times = []
                 for r in range(repeats + 30):
+                    if gap:
+                        time.sleep(gap)
                     t0 = time.monotonic_ns()
                     push.send(wire.encode(wire.DATA, 0, 0, r, values))
                     if not pull.poll(int(1000 * timeout)):
@@ -117,8 +133,10 @@ def calibrate_transport(transport: str = "ipc", repeats: int = 300, timeout: flo
         ctx.term()
 
 
-def calibrate_compute(plan: Plan, configs: list[dict], lib, params: bytes, repeats: int = 300) -> tuple:
-    """(time_per_unit, per_call) of the Plan's compute tasks, each called as its node calls it."""
+def calibrate_compute(plan: Plan, configs: list[dict], lib, params: bytes, repeats: int = 100,
+                      gap: float = GAP) -> tuple:
+    """(time_per_unit, per_call) of the Plan's compute tasks, each called as its node calls it,
+    each call after `gap` seconds asleep (0: back to back)."""
     ffi = lib.ffi
     p = ffi.new("opc_arm_params *")
     ffi.memmove(p, params, len(params))
@@ -142,6 +160,8 @@ def calibrate_compute(plan: Plan, configs: list[dict], lib, params: bytes, repea
         for name, call in calls:
             times = []
             for r in range(repeats + 20):
+                if gap:
+                    time.sleep(gap)
                 t0 = time.perf_counter_ns()
                 call()
                 if r >= 20:
@@ -158,6 +178,9 @@ def calibrate_compute(plan: Plan, configs: list[dict], lib, params: bytes, repea
 
 
 def calibrate(plan: Plan, configs: list[dict], lib, params: bytes, transport: str) -> Calibration:
+    """Cold constants for the prediction, hot ones beside them (see the module docstring)."""
     hop, per_scalar, spread = calibrate_transport(transport)
+    hot_hop = calibrate_transport(transport, gap=0.0)[0]
     tpu, per_call = calibrate_compute(plan, configs, lib, params)
-    return Calibration(transport, hop, per_scalar, tpu, per_call, spread)
+    hot_tpu = calibrate_compute(plan, configs, lib, params, gap=0.0)[0]
+    return Calibration(transport, hop, per_scalar, tpu, per_call, spread, hot_hop, hot_tpu, GAP)
