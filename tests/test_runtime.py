@@ -331,3 +331,24 @@ def test_lockstep_dh_chain_with_a_prismatic_joint():
     assert run.dof == 4 and run.max_deviation <= 1e-12
     plan_counts(run)
     neighbours_only(run)
+
+
+def test_a_plan_that_omits_what_the_c_reads_is_refused_before_anything_runs():
+    """Drop one scalar from the recursive plan's K1 -> K2 message: the generated opc_fwd_1 struct
+    has a field for it, so the assignment refuses the plan, naming the struct field."""
+    from dataclasses import replace
+
+    from opcount.distributed.workload import workload
+    from opcount.runtime.assignment import PlanMismatch, node_programs
+    from opcount.runtime.library import controller_library
+
+    work = workload(3, True)
+    plan = communication_plan(work, "recursive", control_law=True)
+    lib = controller_library(3, "recursive")
+    assert node_programs(plan, work, lib)  # the real plan passes
+    tasks = list(plan.tasks)
+    k = next(i for i, t in enumerate(tasks) if t.name == "1>2:K2.fwd")
+    dropped = tasks[k].scalars[-1]
+    tasks[k] = replace(tasks[k], scalars=tasks[k].scalars[:-1])
+    with pytest.raises(PlanMismatch, match=rf"opc_fwd_1\.{dropped.name}"):
+        node_programs(replace(plan, tasks=tuple(tasks)), work, lib)
