@@ -1,4 +1,5 @@
-"""The distributed controller run for real: one OS process per node, ZeroMQ messages between neighbours.
+"""The runtime stage (after simulation): the distributed controller run for real, one OS process
+per node, ZeroMQ messages between neighbours.
 
 wire (the versioned frame format) -> assignment (a Plan projected onto each node) -> library (the
 generated C, compiled once) -> node (one controller process) -> supervisor (starts, connects,
