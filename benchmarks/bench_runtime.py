@@ -42,7 +42,9 @@ def one(arm, form, cycles, transport):
             "ratio": s["latency_ratio"], "busy": s["busiest_node_median"], "busy_pred": s["predicted_busiest_cpu"],
             "period": s["period_median"], "model_period": s["predicted_period"],
             "hop": run.measurement.calibration["hop_latency"], "insitu": s["insitu_predicted_latency"],
-            "insitu_ratio": s["insitu_ratio"]}
+            "insitu_ratio": s["insitu_ratio"], "cores_low": s["predicted_cores_low"],
+            "cores_high": s["predicted_cores_high"], "cores_ratio": s["cores_ratio"],
+            "end": run.measurement.calibration["cpu_per_end"]}
 
 
 def closed_loop(arm, form, duration, transport):
@@ -89,7 +91,7 @@ def main() -> None:
     print(f"cores {os.cpu_count()}, load average {' '.join(f'{x:.2f}' for x in os.getloadavg())}, "
           f"{args.transport}, {args.reps} runs x {args.cycles} cycles (µs; median over runs [min..max])")
     head = ("arm", "form", "hop", "latency", "p99", "predicted", "ratio", "busiest", "pred", "period", "model period",
-            "in-situ predicted", "in-situ ratio")
+            "in-situ predicted", "in-situ ratio", "cpu/end", "cores low", "cores high", "ratio to high")
     print(" | ".join(head))
     for label, arm in arms:
         for form in FORMS:
@@ -102,7 +104,8 @@ def main() -> None:
             print(" | ".join([label, form, cell("hop"), cell("lat"), cell("p99"), cell("pred"),
                               cell("ratio", 1, "{:.2f}"), cell("busy", 1e6, "{:.1f}"),
                               cell("busy_pred", 1e6, "{:.1f}"), cell("period"), cell("model_period"),
-                              cell("insitu"), cell("insitu_ratio", 1, "{:.2f}")]), flush=True)
+                              cell("insitu"), cell("insitu_ratio", 1, "{:.2f}"), cell("end"), cell("cores_low"),
+                              cell("cores_high"), cell("cores_ratio", 1, "{:.2f}")]), flush=True)
 
 
 if __name__ == "__main__":

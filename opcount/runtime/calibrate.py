@@ -19,7 +19,12 @@ load: a process that has just woken runs on cold caches, and the one it talks to
 too. The run's nodes meet the cold figures, so the prediction uses them.
 
 `Calibration.predict(plan)` prices the Plan with `opcount.distributed.timing.time_plan` and adds
-the loop's two hops (the sample to each node, 5 scalars; the torque back, 1 scalar).
+the loop's two hops (the sample to each node, 5 scalars; the torque back, 1 scalar). The timing
+model gives every node its own processor; here N + 1 processes share the machine's cores, so
+`predict` also states the cycle's processor work per core (`work_per_core`: compute plus the
+calibrated processor time of every message end, over the cores) and the two bounds of a task
+graph on that many processors (Graham): ``latency_cores_low`` = max(latency, work per core) and
+``latency_cores_high`` = latency + work per core.
 """
 
 from __future__ import annotations
@@ -62,6 +67,8 @@ class Calibration:
     hot_hop_latency: float = 0.0  # the same measured back to back (for comparison; not used)
     hot_time_per_unit: float = 0.0
     gap: float = GAP
+    cpu_per_end: float = 0.0  # processor time per message end (a send or a receive), both processes
+    cores: int = 1
 
     @property
     def model(self) -> TimingModel:
@@ -74,21 +81,30 @@ class Calibration:
         r = time_plan(plan, self.model)
         loop = self.hop(5) + float(r.latency) + self.hop(1)
         cpu = max((b for res, b in r.busy if res[0] == "cpu"), default=0)
+        # Processor work of one cycle on the machine's cores: compute plus every message end
+        # (the Plan's messages, the N samples and the N torques, each sent and received).
+        compute = sum(float(t.ops.cost(1, 4)) * self.time_per_unit for t in plan.computes)
+        ends = 2 * (len(plan.messages) + 2 * plan.dof)
+        work = (compute + ends * self.cpu_per_end) / max(1, self.cores)
         return {"latency": loop, "plan_latency": float(r.latency), "period": float(r.period),
-                "busiest_cpu": float(cpu),
+                "busiest_cpu": float(cpu), "work_per_core": work, "latency_cores_low": max(loop, work),
+                "latency_cores_high": loop + work,
                 "bottleneck": r.bottleneck, "critical_path": list(r.critical_path)}
 
     def to_dict(self) -> dict:
         return {"transport": self.transport, "hop_latency": self.hop_latency, "per_scalar": self.per_scalar,
                 "time_per_unit": self.time_per_unit, "per_call": self.per_call, "hop_spread": self.hop_spread,
                 "hot_hop_latency": self.hot_hop_latency, "hot_time_per_unit": self.hot_time_per_unit,
-                "gap": self.gap}
+                "gap": self.gap, "cpu_per_end": self.cpu_per_end, "cores": self.cores}
 
 
 @lru_cache(maxsize=8)
 def calibrate_transport(transport: str = "ipc", repeats: int = 150, timeout: float = 10.0, gap: float = GAP) -> tuple:
-    """(hop_latency, per_scalar, spread of the 1-scalar hop) of `transport` on this machine, each
-    round trip after `gap` seconds asleep (0: back to back)."""
+    """(hop_latency, per_scalar, spread of the 1-scalar hop, processor time per message end) of
+    `transport` on this machine, each round trip after `gap` seconds asleep (0: back to back).
+
+    The processor time is both processes' (this one's `time.process_time`, the echo's utime and
+    stime from /proc, in clock ticks) over the round trips, divided by their 4 message ends."""
     ctx = zmq.Context()
     pull, push = ctx.socket(zmq.PULL), ctx.socket(zmq.PUSH)
     for s in (pull, push):
@@ -106,6 +122,7 @@ def calibrate_transport(transport: str = "ipc", repeats: int = 150, timeout: flo
                 raise RunFault(f"the calibration's echo process did not start within {timeout:g} s")
             push.connect(wire.decode(pull.recv(), wire.HELLO).document()["endpoint"])
             medians, ones = [], []
+            cpu0, echo0, trips = time.process_time(), _cpu_seconds(procs[0].pid), 0
             for size in SIZES:
                 values = [0.5] * size
                 times = []
@@ -117,20 +134,31 @@ def calibrate_transport(transport: str = "ipc", repeats: int = 150, timeout: flo
                     if not pull.poll(int(1000 * timeout)):
                         raise RunFault("the calibration's echo process stopped answering")
                     wire.decode(pull.recv(), wire.DATA, size)
+                    trips += 1
                     if r >= 30:  # warm-up first
                         times.append((time.monotonic_ns() - t0) * 0.5e-9)
                 medians.append(float(np.median(times)))
                 if size == 1:
                     ones = times
+            per_end = (time.process_time() - cpu0 + _cpu_seconds(procs[0].pid) - echo0) / (4 * trips)
             push.send(wire.encode_json(wire.STOP, 0, {}))
             slope, intercept = np.polyfit(np.array(SIZES, float), np.array(medians), 1)
             spread = float(np.percentile(ones, 90) - np.percentile(ones, 10))
-            return max(0.0, float(intercept)), max(0.0, float(slope)), spread
+            return max(0.0, float(intercept)), max(0.0, float(slope)), spread, per_end
     finally:
         _reap(procs)
         pull.close(0)
         push.close(0)
         ctx.term()
+
+
+def _cpu_seconds(pid: int) -> float:
+    """utime + stime of process `pid` (Linux /proc), in seconds."""
+    import os
+
+    stat = Path(f"/proc/{pid}/stat").read_text()
+    fields = stat[stat.rindex(")") + 2:].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
 def calibrate_compute(plan: Plan, configs: list[dict], lib, params: bytes, repeats: int = 100,
@@ -179,8 +207,11 @@ def calibrate_compute(plan: Plan, configs: list[dict], lib, params: bytes, repea
 
 def calibrate(plan: Plan, configs: list[dict], lib, params: bytes, transport: str) -> Calibration:
     """Cold constants for the prediction, hot ones beside them (see the module docstring)."""
-    hop, per_scalar, spread = calibrate_transport(transport)
+    import os
+
+    hop, per_scalar, spread, per_end = calibrate_transport(transport)
     hot_hop = calibrate_transport(transport, gap=0.0)[0]
     tpu, per_call = calibrate_compute(plan, configs, lib, params)
     hot_tpu = calibrate_compute(plan, configs, lib, params, gap=0.0)[0]
-    return Calibration(transport, hop, per_scalar, tpu, per_call, spread, hot_hop, hot_tpu, GAP)
+    return Calibration(transport, hop, per_scalar, tpu, per_call, spread, hot_hop, hot_tpu, GAP, per_end,
+                       os.cpu_count() or 1)

@@ -76,6 +76,9 @@ class Measurement:
                         "latency_ratio": lat["median"] / self.predicted["latency"],
                         "predicted_period": self.predicted["period"],
                         "predicted_busiest_cpu": self.predicted["busiest_cpu"],
+                        "predicted_cores_low": self.predicted["latency_cores_low"],
+                        "predicted_cores_high": self.predicted["latency_cores_high"],
+                        "cores_ratio": lat["median"] / self.predicted["latency_cores_high"],
                         "busiest_ratio": busy["median"] / self.predicted["busiest_cpu"]})
         return out
 
