@@ -43,7 +43,8 @@ def _cycles(ctx, param, value):
 
 
 def measured_table(run):
-    """Measured beside predicted (µs): latency, the busiest node against the model's period, the period held."""
+    """Measured beside predicted (µs): latency (against the timing model, and against its upper bound with
+    the nodes sharing the machine's cores), the busiest processor's compute, the period held."""
     import pandas as pd
 
     from ..runtime.measure import stats
@@ -53,6 +54,7 @@ def measured_table(run):
     rows = []
     for name, values, predicted in (
         ("latency: sample sent to last torque back", m.latency, pred.get("latency")),
+        ("latency, processors shared (model + W/P)", m.latency, pred.get("latency_cores_high")),
         ("busiest processor: compute per cycle", m.busiest, pred.get("busiest_cpu")),
         ("period held (model: pipelined period)", m.period, pred.get("period")),
     ):
