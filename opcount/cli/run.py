@@ -104,7 +104,7 @@ def command(dof, form, transport, clock, ts, cycles, duration, timeout, calibrat
         raise click.BadParameter(f"unknown clock {clock!r}; choose from {', '.join(CLOCKS)}", param_hint="'--clock'")
     if cycles is not None and duration is not None:
         raise click.UsageError("give --cycles or --duration, not both")
-    choice = chain_from_options(urdf, dh_file, base, tip, snap, numeric_inertia, symbolic_geometry)
+    choice = chain_from_options(urdf, dh_file, base, tip, snap, numeric_inertia, symbolic_geometry, trees="run")
     if choice is not None and dof is not None:
         raise click.UsageError("--dof does not apply with --urdf/--dh (the file fixes N)")
     if choice is not None and (numeric_inertia or symbolic_geometry):

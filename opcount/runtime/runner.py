@@ -123,7 +123,7 @@ class RunResult:
 def resolve_arm(arm) -> tuple[PlanarArm | Chain, int | Chain]:
     """(the arm the plant simulates, the key its generated C is built for)."""
     if isinstance(arm, Chain):
-        return arm, arm
+        return arm.check_serial("the agent runtime"), arm
     if isinstance(arm, PlanarArm):
         return arm, arm.dof
     arm = default_arm(arm)
