@@ -24,7 +24,7 @@ from .paths import check_writable, probe_folder
 from .table import Table, as_table
 
 __all__ = ["FORMATS", "format_cell", "format_column", "DisplayColumn", "display_columns", "legend",
-           "to_markdown", "to_latex", "to_csv", "to_json", "write_atomic", "check_writable",
+           "summary_items", "summary_label", "to_markdown", "to_latex", "to_csv", "to_json", "write_atomic", "check_writable",
            "check_distinct_outputs", "probe_folder"]
 
 FORMATS = ("table", "markdown", "csv", "json", "latex")
@@ -109,6 +109,26 @@ def _unit_label(unit: str | None) -> str:
     return "" if unit in (None, "count", "1") else COST_ABBREV if unit == COST else unit
 
 
+def summary_items(summary: Mapping) -> list[tuple[str, str]]:
+    """The key/value block under a table as (label, text) pairs: each key with its unit
+    (`opcount.columns`), a time in the unit that reads best (as a table's time column)."""
+    out = []
+    for key, value in summary.items():
+        unit = column(key).unit
+        if unit == "s" and _number(value) and math.isfinite(float(value)):
+            unit, factor = time_scale([value])
+            value = value / factor
+        label = _unit_label(unit)
+        out.append((f"{key} ({label})" if label else str(key), format_column([value])[0]))
+    return out
+
+
+def summary_label(key) -> str:
+    """A summary key with its unit, e.g. ``centralized_cost (cu)``."""
+    label = _unit_label(column(key).unit)
+    return f"{key} ({label})" if label else str(key)
+
+
 def _quantity_label(name: str) -> str:
     """A row label of a table whose rows are quantities (compare): short name and unit."""
     if name.startswith("joint_") and name[6:].isdigit():
@@ -163,8 +183,8 @@ def to_markdown(frame, summary: Mapping | None = None, notes=()) -> str:
     cols = display_columns(frame)
     text = _markdown_table([c.header for c in cols], [c.cells for c in cols], [c.numeric for c in cols])
     if summary:
-        values = [format_cell(v) for v in summary.values()]
-        text += "\n" + _markdown_table(["quantity", "value"], [list(summary), values],
+        keys, values = map(list, zip(*summary_items(summary)))
+        text += "\n" + _markdown_table(["quantity", "value"], [keys, values],
                                         [False, all(_looks_numeric(v) for v in values)])
     if lines := legend(cols):
         text += "\n" + "".join(f"- {markdown_text(line)}\n" for line in lines)
@@ -218,8 +238,8 @@ def to_latex(frame, summary: Mapping | None = None, notes=(), title: str = "",
                    + r" \\")
     if summary:
         out.append(r"\midrule")
-        for key, value in summary.items():
-            out.append(r"\multicolumn{" + str(len(cols)) + "}{l}{" + latex_text(f"{key}: {format_cell(value)}")
+        for key, value in summary_items(summary):
+            out.append(r"\multicolumn{" + str(len(cols)) + "}{l}{" + latex_text(f"{key}: {value}")
                        + r"} \\")
     out += [r"\bottomrule", r"\end{tabular}"]
     lines = legend(cols) + [f"note: {n}" for n in notes]

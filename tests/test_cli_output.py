@@ -123,15 +123,16 @@ def test_narrow_terminal_drops_columns_and_all_restores_them():
 
 
 def test_a_chain_table_fits_a_70_column_terminal():
-    # The UR5's table has a sign column the planar arm's lacks: at 70 columns it drops the derived
-    # add/mult cost columns instead of printing lines the terminal would break inside numbers.
+    # The UR5's table has a sign column the planar arm's lacks: at 70 columns it drops a derived
+    # cost column (the rightmost of those analyze may leave out: mult cost; add cost still fits)
+    # instead of printing lines the terminal would break inside numbers.
     from test_spatial import URDFS
 
     path, _, tip = URDFS["ur5"]
     text = _in_terminal(["analyze", "--urdf", str(path), "--tip", tip], 70)
     table = [line for line in text.splitlines() if line.startswith(("┏", "┃", "┡", "│", "└"))]
     assert table and max(len(line) for line in table) <= 70, text
-    assert "sign" in text and "C_T" in text and "add cost" not in text
+    assert "sign" in text and "C_T" in text and "mult cost" not in text
     assert "479770" in text  # joint 1's tree cost, whole
 
 

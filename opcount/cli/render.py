@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import io
+import os
 import sys
+import textwrap
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
@@ -14,73 +16,151 @@ from rich.text import Text
 
 from ..columns import units_for
 from ..escaping import terminal_text
-from ..export import display_columns, format_cell, legend, to_csv, to_json, to_latex, to_markdown, write_atomic
+from ..export import (DisplayColumn, display_columns, legend, summary_items, to_csv, to_json,
+                      to_latex, to_markdown, write_atomic)
 from ..table import Table, as_table
+from .layout import boxed_width, fit_columns, min_width, natural_width, plain_width, share_width
 
-__all__ = ["emit", "note", "track", "choose_columns"]
+__all__ = ["emit", "note", "track", "choose_columns", "stream_width", "wrap_note"]
 
 
 def note(text: str) -> None:
-    """A one-line remark on stderr (never mixed into exported data)."""
-    click.echo(f"note: {terminal_text(text)}", err=True)
+    """A remark on stderr (never mixed into exported data), wrapped at words to stderr's width."""
+    click.echo(wrap_note(f"note: {terminal_text(text)}", stream_width(sys.stderr)), err=True)
 
 
-def _min_width(c) -> int:
-    """The narrowest a column may be: its longest header word, and for numbers its widest cell."""
-    word = max(map(len, c.header.split()), default=1)
-    if c.numeric:
-        return max(word, *(len(x) for x in c.cells))
-    return max(word, min(20, max((len(x) for x in c.cells), default=1)))
+def wrap_note(text: str, width: int | None) -> str:
+    """`text` broken between words into lines of at most `width` (None: one line); continuation
+    lines are indented. A word longer than the width (a path) is kept whole."""
+    if width is None or len(text) <= width:
+        return text
+    return textwrap.fill(text, width=max(20, width), subsequent_indent="  ", break_long_words=False,
+                         break_on_hyphens=False)
 
 
-def _natural_width(frame: Table) -> int:
-    """Width of the rich table with every column at its narrowest (borders and padding included)."""
-    return 1 + sum(3 + _min_width(c) for c in display_columns(frame))
+def stream_width(stream) -> int | None:
+    """The width to fit: ``COLUMNS`` if set (also when piped), else the terminal's, else None
+    (piped with no ``COLUMNS``: nothing to fit, a table prints whole)."""
+    columns = os.environ.get("COLUMNS", "").strip()
+    if columns.isdigit() and int(columns) > 0:
+        return int(columns)
+    try:
+        if stream is not None and stream.isatty():
+            return os.get_terminal_size(stream.fileno()).columns
+    except (AttributeError, ValueError, OSError):
+        pass
+    return None
 
 
-def choose_columns(frame: Table, wanted: str | None, narrow: Sequence[str] | None,
-                   width: int | None) -> tuple[Table, list[str]]:
-    """The columns to show, and the names hidden. `wanted` is "all", "auto"/None (the `narrow`
-    set when the full table does not fit `width`) or a comma-separated list of column names."""
-    if wanted not in (None, "auto", "all"):
-        names = [x.strip() for x in wanted.split(",") if x.strip()]
-        unknown = [x for x in names if x not in frame.columns]
-        if unknown or not names:
-            raise click.BadParameter(f"no column {unknown[0]!r}; columns: {', '.join(map(str, frame.columns))}"
-                                     if unknown else "no column named", param_hint="'--columns'")
-        return frame.select(names), [c for c in frame.columns if c not in names]
-    if wanted == "all" or narrow is None or width is None or _natural_width(frame) <= width:
-        return frame, []
-    keep = [c for c in frame.columns if c in narrow]
-    return frame.select(keep), [c for c in frame.columns if c not in keep]
+def choose_columns(frame: Table, wanted: str | None) -> Table:
+    """The columns `--columns` names ("all", "auto"/None: every column; else a comma-separated
+    list of column names, checked)."""
+    if wanted in (None, "auto", "all"):
+        return frame
+    names = [x.strip() for x in wanted.split(",") if x.strip()]
+    unknown = [x for x in names if x not in frame.columns]
+    if unknown or not names:
+        raise click.BadParameter(f"no column {unknown[0]!r}; columns: {', '.join(map(str, frame.columns))}"
+                                 if unknown else "no column named", param_hint="'--columns'")
+    return frame.select(names)
 
 
-def _rich(frame: Table, summary: Mapping | None, title: str, console: Console) -> None:
-    if title:
-        console.print(Text(terminal_text(title), style="italic"))  # wraps at words across the full width
+def _shown(text: str) -> str:
+    return terminal_text(text)
+
+
+def _rich_table(cols: Sequence[DisplayColumn], widths: Sequence[int]) -> RichTable:
     table = RichTable(title_justify="left")
-    cols = display_columns(frame)
-    for c in cols:
-        # A number is never wrapped or cut: the column is at least as wide as its widest cell, and
-        # headers break only between words.
-        table.add_column(c.header, justify="right" if c.numeric else "left", overflow="fold",
-                         min_width=_min_width(c))
+    for c, w in zip(cols, widths):
+        # Fixed widths from the one fitting rule (opcount.cli.layout): a number is never wrapped
+        # or cut, and headers and text break only between words.
+        table.add_column(Text(_shown(c.header)), justify="right" if c.numeric else "left", overflow="fold",
+                         width=w)
     for row in zip(*(c.cells for c in cols)):  # Text: a cell is never read as rich markup
-        table.add_row(*(Text(terminal_text(x)) for x in row))
-    need = 1 + sum(3 + _min_width(c) for c in cols)
-    if need > console.width:  # too wide even at its narrowest: longer lines, never a cut number
+        table.add_row(*(Text(_shown(x)) for x in row))
+    return table
+
+
+def _measure(cols: Sequence[DisplayColumn]) -> tuple[list[int], list[int]]:
+    mins = [min_width(_shown(c.header), [_shown(x) for x in c.cells], c.numeric) for c in cols]
+    naturals = [natural_width(_shown(c.header), [_shown(x) for x in c.cells]) for c in cols]
+    return mins, naturals
+
+
+def _print_table(cols: list[DisplayColumn], width: int | None, console: Console, narrow, split: bool) -> list[str]:
+    """Print `cols` fitted to `width`; the names of the columns left out. `split`: instead of
+    leaving columns out, print them in further tables, each led by the first column."""
+    mins, naturals = _measure(cols)
+    if split and width is not None:
+        rest = list(range(1, len(cols)))
+        while True:
+            take = [0]
+            while rest and (len(take) == 1 or boxed_width([mins[i] for i in [*take, rest[0]]]) <= width):
+                take.append(rest.pop(0))
+            part = [cols[i] for i in take]
+            fit = fit_columns([mins[i] for i in take], [naturals[i] for i in take], width)
+            _print_fitted(part, fit, console)
+            if not rest:
+                return []
+    fit = fit_columns(mins, naturals, width, _drop_order(cols, narrow))
+    _print_fitted([cols[i] for i in fit.keep], fit, console)
+    return [cols[i].name for i in fit.dropped]
+
+
+def _drop_order(cols: Sequence[DisplayColumn], narrow) -> list[int]:
+    """Columns outside `narrow` go first (rightmost first), then those in `narrow`, the last
+    named first: `narrow` lists what a command shows on a narrow terminal, most wanted first."""
+    if narrow is None:
+        return []
+    narrow = list(narrow)
+    index = {c.name: i for i, c in enumerate(cols)}
+    outside = [i for i in reversed(range(len(cols))) if cols[i].name not in narrow]
+    return outside + [index[x] for x in reversed(narrow) if x in index]
+
+
+def _print_fitted(cols, fit, console: Console) -> None:
+    need = boxed_width(fit.widths)
+    if need > console.width:  # the first column alone is wider: a longer line, never a cut number
         console.width = need
-    console.print(table)
-    lines = legend(cols)
+    console.print(_rich_table(cols, fit.widths))
+
+
+def _print_pairs(summary: Mapping, width: int | None, console: Console) -> None:
+    """The key/value block under a table, fitted like a table: values wrap between words."""
+    pairs = summary_items(summary)
+    keys = [_shown(k) for k, _ in pairs]
+    values = [_shown(v) for _, v in pairs]
+    mins = [min_width("", keys, False), min_width("", values, False)]
+    naturals = [natural_width("", keys), natural_width("", values)]
+    if width is None:
+        widths = naturals
+    else:
+        widths = share_width(mins, naturals, width - plain_width(mins))
+    wraps = widths[1] < naturals[1]
+    extra = RichTable(show_header=False, box=None)
+    extra.add_column(style="bold", overflow="fold", width=widths[0])
+    extra.add_column(justify="left" if wraps else "right", overflow="fold", width=widths[1])
+    for key, value in zip(keys, values):
+        extra.add_row(Text(key), Text(value))
+    if plain_width(widths) > console.width:
+        console.width = plain_width(widths)
+    console.print(extra)
+
+
+def _rich(frame: Table, summary: Mapping | None, title: str, console: Console, width: int | None,
+          narrow, split: bool) -> list[str]:
+    """Title, table, legend and key/value block within `width`; the names of columns left out."""
+    if title:
+        console.print(Text(_shown(title), style="italic"))  # wraps at words across the width
+    cols = display_columns(frame)
+    dropped = _print_table(cols, width, console, narrow, split)
+    shown = [c for c in cols if c.name not in dropped]
+    lines = legend(shown)
     if lines:
-        console.print(Text("\n".join(terminal_text(x) for x in lines), style="dim"))
+        console.print(Text("\n".join(_shown(x) for x in lines), style="dim"))
     if summary:
-        extra = RichTable(show_header=False, box=None)
-        extra.add_column(style="bold", overflow="fold")
-        extra.add_column(justify="right", overflow="fold")
-        for key, value in summary.items():
-            extra.add_row(Text(terminal_text(key)), Text(terminal_text(format_cell(value))))
-        console.print(extra)
+        _print_pairs(summary, width, console)
+    return dropped
 
 
 #: Beyond this many cells a rich table takes minutes and gigabytes (analyze --terms at N = 200:
@@ -111,7 +191,7 @@ def emit(frame, document: Mapping, fmt: str, output: Path | None,
         document.setdefault("units", units_for([*frame.columns, *_keys(document)]))
         text = to_json(document)
     elif fmt in ("csv", "markdown", "latex"):
-        shown, _ = choose_columns(frame, wanted, None, None)
+        shown = choose_columns(frame, wanted)
         if fmt == "csv":
             text = to_csv(shown if original is frame else original[shown.columns], summary, notes)
         elif fmt == "markdown":
@@ -119,17 +199,18 @@ def emit(frame, document: Mapping, fmt: str, output: Path | None,
         else:
             text = to_latex(shown, summary, notes, title, latex_columns)
     else:
-        console = Console(record=output is not None, file=None if output is None else io.StringIO())
-        width = console.width
-        if output is not None or not console.is_terminal:
-            # Piped or written to a file: no terminal width to respect, and a cut number is a wrong number.
-            console = Console(record=True, file=console.file, width=1000)
-            width = None
-        shown, hidden = choose_columns(frame, wanted, narrow, width)
-        if hidden and wanted in (None, "auto"):
-            note(f"{len(hidden)} columns left out to fit {width} columns ({', '.join(map(str, hidden))}); "
-                 "--columns all shows them, --columns a,b,c chooses")
-        _rich(shown, summary, title, console)
+        # A file gets the whole table; stdout is fitted to its width (COLUMNS when piped).
+        width = None if output is not None else stream_width(sys.stdout)
+        buffer = io.StringIO() if output is not None else None
+        console = Console(record=output is not None, file=buffer, width=width or 1000,
+                          force_terminal=None if output is None else False)
+        shown = choose_columns(frame, wanted)
+        dropped = _rich(shown, summary, title, console, width, narrow if wanted in (None, "auto") else None,
+                        split=wanted not in (None, "auto"))
+        if dropped:
+            note(f"{len(dropped)} of {len(shown.columns)} columns left out to fit {width} columns: "
+                 f"{', '.join(map(str, dropped))}; --columns all shows them (in parts that fit), "
+                 "--columns a,b,c chooses")
         if output is None:
             return
         text = console.export_text()

@@ -188,7 +188,15 @@ def command(dofs, forms, add_cost, mul_cost, control_law, do_fit, holdout, degre
     model = f"family '{family}' ({result.results[0].header.split(': ', 1)[1]}), " if family else ""
     title = f"opcount sweep: {model}N = {n}, cost = {add_cost}*adds + {mul_cost}*mults"
 
-    narrow = ["N", "form", "adds", "mults", "n_arith", "centralized_cost", "max_joint_cost", "eta_d", "speedup",
-              *(c for c in frame.columns if c.endswith("_ratio") or c in ("poly4", "exp"))]
+    # What a narrow terminal keeps, most wanted first; with --fit the fitted quantity and each
+    # model's actual/predicted ratio and prediction come first, since they are what was asked.
+    fitted = [c for c in frame.columns if c.endswith("_ratio")] + \
+             [c for c in frame.columns if c.startswith("poly") or c == "exp"]
+    counts = ["adds", "mults", "n_arith", "centralized_cost", "max_joint_cost", "eta_d", "speedup"]
+    if fitted:
+        target = "n_arith" if quantity == "n_arith" else "centralized_cost"
+        narrow = ["N", "form", target, *fitted, "set", *(c for c in counts if c != target)]
+    else:
+        narrow = ["N", "form", *counts]
     emit(frame, document, fmt, output, summary, notes, title, narrow=narrow)
     write_plots(result, fits, plot, eta_plot, log)
