@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import difflib
 import errno
 import os
 import sys
@@ -10,7 +11,7 @@ from importlib import import_module
 import click
 
 from ..atomic import OutputSet
-from ..errors import OpcountError
+from ..errors import OpcountError, shown
 from ..escaping import terminal_text
 from ..interrupts import install_handlers, interrupted
 
@@ -45,6 +46,9 @@ class _OneLineErrors(click.Group):
                 interrupted()
             click.echo("opcount: aborted", err=True)
             sys.exit(1)
+        except click.exceptions.NoArgsIsHelpError as exc:  # bare `opcount`: the help, as asked
+            click.echo(exc.ctx.get_help())
+            sys.exit(0)
         except click.ClickException as exc:
             click.echo(f"opcount: error: {terminal_text(exc.format_message())}", err=True)
             sys.exit(2)
@@ -119,13 +123,22 @@ class _LazyGroup(_OneLineErrors):
             return None
         return import_module(f"{__name__}.{name}").command
 
+    def resolve_command(self, ctx, args):
+        name = args[0] if args else ""
+        if name and name not in COMMANDS and not name.startswith("-"):
+            close = difflib.get_close_matches(name, list(COMMANDS), n=1, cutoff=0.6)
+            hint = f"did you mean '{close[0]}'? " if close else ""
+            raise click.UsageError(f"no command {shown(name)}; {hint}commands: {', '.join(COMMANDS)} "
+                                   "(opcount --help)", ctx)
+        return super().resolve_command(ctx, args)
+
     def format_commands(self, ctx, formatter):
         with formatter.section("Commands"):
             formatter.write_dl(list(COMMANDS.items()))
 
 
 @click.group(cls=_LazyGroup, context_settings={"help_option_names": ["-h", "--help"]})
-@click.version_option(package_name="opcount")
+@click.version_option(None, "-V", "--version", package_name="opcount")
 def cli() -> None:
     """Operation counts of model-based controllers: the paper's planar N-R arm, or any serial arm (URDF, DH)."""
 

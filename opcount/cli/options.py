@@ -40,8 +40,15 @@ def absent(param, value) -> bool:
 def _dof(ctx, param, value):
     if absent(param, value):
         return None
+    if re.fullmatch(r"\s*-\s*[0-9]+(\.[0-9]*)?\s*", value):
+        raise click.BadParameter(f"the number of joints cannot be negative, got {value.strip()} "
+                                 f"(give a whole number from 1 to {MAX_DOF})", param=param)
+    if re.fullmatch(r"\s*\+?[0-9]*\.[0-9]+\s*|\s*\+?[0-9]+\.\s*|\s*\+?[0-9.]+[eE][-+]?[0-9]+\s*", value):
+        raise click.BadParameter(f"the number of joints is a whole number (1 to {MAX_DOF}), got {value.strip()}",
+                                 param=param)
     if not re.fullmatch(r"\s*\+?[0-9]+\s*", value):  # int() would also take "1_0" and non-ASCII digits
-        raise click.BadParameter(f"{shown(value)} is not a whole number", param=param)
+        raise click.BadParameter(f"{shown(value)} is not a whole number (the number of joints, 1 to {MAX_DOF})",
+                                 param=param)
     digits = value.strip().lstrip("+").lstrip("0")
     if len(digits) > 6 or not 1 <= int(digits or "0") <= MAX_DOF:  # int() refuses > 4300 digits
         got = value.strip() if len(value.strip()) <= 12 else f"a {len(digits)}-digit number"
