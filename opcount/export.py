@@ -17,13 +17,13 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from .atomic import OutputSet, current_outputs
-from .columns import COST, column, csv_header, time_scale
+from .columns import COST, column, csv_header, scaled_quantity, table_scale, time_scale, to_base
 from .errors import InvalidInputError
 from .escaping import csv_cell, latex_text, markdown_text, visible
 from .paths import check_writable, probe_folder
 from .table import Table, as_table
 
-__all__ = ["FORMATS", "format_cell", "format_column", "DisplayColumn", "display_columns", "legend",
+__all__ = ["FORMATS", "format_cell", "format_column", "format_quantity", "table_scales", "DisplayColumn", "display_columns", "legend",
            "summary_items", "summary_label", "to_markdown", "to_latex", "to_csv", "to_json", "write_atomic", "check_writable",
            "check_distinct_outputs", "probe_folder"]
 
@@ -63,35 +63,40 @@ def _number(v) -> bool:
     return isinstance(v, (int, float)) and not isinstance(v, bool) and v is not None
 
 
-def format_column(values) -> list[str]:
-    """One format for every number of a column: whole numbers as integers; otherwise either
-    fixed point with the same number of decimals (4 significant digits of the largest value,
-    at least 2 of the smallest nonzero) or, when the values span too many decades for that,
-    scientific notation with 4 significant digits. Text and None (a dash) are kept."""
-    nums = [float(v) for v in values if _number(v) and math.isfinite(float(v))]
-    whole = all(isinstance(v, int) or (isinstance(v, float) and v.is_integer() and abs(v) < 1e15)
-                for v in values if _number(v) and math.isfinite(float(v)))
+def format_column(values, decimals: int | None = None, whole: bool = True) -> list[str]:
+    """One format for every number of a column, never scientific notation: whole numbers as
+    integers (when `whole`); otherwise fixed point with `decimals` places, or, when None, with
+    4 significant digits of the largest value and at least 2 of the smallest nonzero (at most
+    6 places). Text and None (a dash) are kept."""
+    finite = [v for v in values if _number(v) and math.isfinite(float(v))]
+    nums = [float(v) for v in finite]
+    integral = whole and all(isinstance(v, int) or (isinstance(v, float) and v.is_integer() and abs(v) < 1e15)
+                             for v in finite)
     fmt = None
-    if nums and not whole:
-        top = max(abs(x) for x in nums)
-        low = min((abs(x) for x in nums if x), default=top)
-        if low >= 1 and top < 1e15:  # large numbers stay readable: fixed point, few decimals
-            fmt = f"{{:.{max(0, min(3 - math.floor(math.log10(low)), 1 if top >= 1e4 else 3))}f}}"
-        elif top >= 1e6 or low < 1e-4:
-            fmt = "{:.3e}"
-        else:
-            decimals = max(0, 3 - math.floor(math.log10(top)), 1 - math.floor(math.log10(low)))
-            fmt = f"{{:.{decimals}f}}" if decimals <= 6 else "{:.3e}"
+    if nums and not integral:
+        if decimals is None:
+            top = max(abs(x) for x in nums)
+            low = min((abs(x) for x in nums if x), default=top)
+            if low >= 1 or top == 0:  # large numbers stay readable: fixed point, few decimals
+                decimals = max(0, min(3 - math.floor(math.log10(max(low, 1))), 1 if top >= 1e4 else 3))
+            else:
+                decimals = min(6, max(0, 3 - math.floor(math.log10(top)), 1 - math.floor(math.log10(low))))
+        fmt = f"{{:.{decimals}f}}"
     out = []
     for v in values:
         if v is None:
             out.append("-")
         elif _number(v) and math.isfinite(float(v)):
-            out.append(str(int(v)) if fmt is None and not isinstance(v, int) else
-                       str(v) if fmt is None else fmt.format(float(v)))
+            out.append(str(int(v)) if fmt is None else fmt.format(float(v)))
         else:
             out.append(format_cell(v))
     return out
+
+
+def format_quantity(name: str, values) -> list[str]:
+    """`values` of quantity `name` in its one precision (`opcount.columns`)."""
+    info = column(name)
+    return format_column(values, info.places, info.whole)
 
 
 @dataclass(frozen=True)
@@ -109,17 +114,30 @@ def _unit_label(unit: str | None) -> str:
     return "" if unit in (None, "count", "1") else COST_ABBREV if unit == COST else unit
 
 
-def summary_items(summary: Mapping) -> list[tuple[str, str]]:
+def summary_items(summary: Mapping, scales: Mapping | None = None) -> list[tuple[str, str]]:
     """The key/value block under a table as (label, text) pairs: each key with its unit
-    (`opcount.columns`), a time in the unit that reads best (as a table's time column)."""
+    (`opcount.columns`), a time in the table's time unit (`scales`, from `table_scales`) or,
+    without one, in the unit that reads best."""
+    scales = dict(scales or {})
+    for base in ("s", "rad"):
+        values = [to_base(k, v) for k, v in summary.items() if scaled_quantity(k) == base and _number(v)]
+        if values and base not in scales:
+            scales[base] = table_scale(base, values)
     out = []
     for key, value in summary.items():
-        unit = column(key).unit
-        if unit == "s" and _number(value) and math.isfinite(float(value)):
-            unit, factor = time_scale([value])
-            value = value / factor
-        label = _unit_label(unit)
-        out.append((f"{key} ({label})" if label else str(key), format_column([value])[0]))
+        info = column(key)
+        unit, text = info.unit, None
+        if _number(value) and math.isfinite(float(value)):
+            base = scaled_quantity(key)
+            if base is not None:
+                unit, factor, places = scales[base]
+                text = format_column([to_base(key, value) / factor], places, whole=False)[0]
+            elif unit == "s":
+                unit, factor = time_scale([value])
+                text = format_column([value / factor], None, whole=False)[0]
+        label = _unit_label(unit) if _number(value) else ""
+        out.append((f"{key} ({label})" if label else str(key),
+                    text if text is not None else format_column([value], info.places, info.whole)[0]))
     return out
 
 
@@ -138,26 +156,47 @@ def _quantity_label(name: str) -> str:
     return f"{c.short} ({unit})" if unit else c.short
 
 
-def display_columns(frame) -> list[DisplayColumn]:
-    """The columns of `frame` (a Table or DataFrame) as a table shows them: short headers with
-    units, seconds scaled to a readable unit, one number format per column."""
+def table_scales(frame) -> dict[str, tuple[str, float, int]]:
+    """Per scaled quantity of `frame` (times, angles): its one display unit, factor, decimals."""
     frame = as_table(frame)
+    out = {}
+    for base in ("s", "rad"):
+        names = [n for n in frame.columns if scaled_quantity(n) == base]
+        if names:
+            out[base] = table_scale(base, [to_base(n, v) for n in names for v in frame.column(n)])
+    return out
+
+
+def display_columns(frame, scales: Mapping | None = None) -> list[DisplayColumn]:
+    """The columns of `frame` (a Table or DataFrame) as a table shows them: short headers with
+    units, every time (and angle) of the table in one unit and one precision, one number format
+    per quantity (`opcount.columns`). `scales`: `table_scales` of the whole table (when `frame`
+    is a part of it)."""
+    frame = as_table(frame)
+    scales = table_scales(frame) if scales is None else scales
     out = []
     others = [c for c in frame.columns if c != "quantity"]
     for name in frame.columns:
         info = column(name)
         values = frame.column(name)
         unit = info.unit
-        if unit == "s":
+        base = scaled_quantity(name)
+        if base is not None and base in scales:
+            unit, factor, places = scales[base]
+            values = [to_base(name, v) / factor if _number(v) else v for v in values]
+            cells = format_column(values, places, whole=False)
+        elif unit == "s":  # seconds per cost unit and the like: their own unit
             unit, factor = time_scale(values)
             values = [v / factor if _number(v) else v for v in values]
-        if name == "quantity":
+            cells = format_column(values, None, whole=False)
+        elif name == "quantity":
             cells = [_quantity_label(str(v)) for v in values]
-        elif "quantity" in frame.columns:  # rows are quantities: one format per row, across the columns
+        elif "quantity" in frame.columns:  # rows are quantities: each row in its quantity's precision
             rows = frame.select(others)
-            cells = [format_column(rows.row(i))[others.index(name)] for i in range(len(rows))]
+            names = frame.column("quantity")
+            cells = [format_quantity(str(names[i]), rows.row(i))[others.index(name)] for i in range(len(rows))]
         else:
-            cells = format_column(values)
+            cells = format_column(values, info.places, info.whole)
         numeric = any(_number(v) for v in values) and not all(isinstance(v, str) for v in values)
         label = _unit_label(unit)
         header = f"{info.short} ({label})" if label else info.short
@@ -180,10 +219,11 @@ def legend(columns: list[DisplayColumn]) -> list[str]:
 def to_markdown(frame, summary: Mapping | None = None, notes=()) -> str:
     """A GitHub Markdown table (numeric columns right-aligned), then the summary as a
     two-column table, a legend of the headers and the notes."""
-    cols = display_columns(frame)
+    scales = table_scales(frame)
+    cols = display_columns(frame, scales)
     text = _markdown_table([c.header for c in cols], [c.cells for c in cols], [c.numeric for c in cols])
     if summary:
-        keys, values = map(list, zip(*summary_items(summary)))
+        keys, values = map(list, zip(*summary_items(summary, scales)))
         text += "\n" + _markdown_table(["quantity", "value"], [keys, values],
                                         [False, all(_looks_numeric(v) for v in values)])
     if lines := legend(cols):
@@ -226,7 +266,8 @@ def to_latex(frame, summary: Mapping | None = None, notes=(), title: str = "",
     """A booktabs table (``\\toprule``/``\\midrule``/``\\bottomrule``; needs ``\\usepackage{booktabs}``):
     numbers right-aligned, units in the header, the title as a comment, the legend and notes
     below as a footnote-size paragraph. Cells of `raw_columns` are LaTeX math already."""
-    cols = display_columns(frame)
+    scales = table_scales(frame)
+    cols = display_columns(frame, scales)
     spec = "".join("r" if c.numeric else "l" for c in cols)
     out = []
     if title:
@@ -238,7 +279,7 @@ def to_latex(frame, summary: Mapping | None = None, notes=(), title: str = "",
                    + r" \\")
     if summary:
         out.append(r"\midrule")
-        for key, value in summary_items(summary):
+        for key, value in summary_items(summary, scales):
             out.append(r"\multicolumn{" + str(len(cols)) + "}{l}{" + latex_text(f"{key}: {value}")
                        + r"} \\")
     out += [r"\bottomrule", r"\end{tabular}"]

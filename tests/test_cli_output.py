@@ -151,15 +151,20 @@ def test_markdown_right_aligns_numbers_and_names_units():
 def test_csv_headers_carry_units():
     res = _run(["simulate", "--dof", "2", "--duration", "0.2", "-c", "pid", "--format", "csv"])
     header = next(line for line in res.stdout.splitlines() if not line.startswith("#"))
-    assert "ts_ms [ms]" in header and "rms_error [rad]" in header and "cost [cost units]" in header
+    # a name that ends in its unit does not name it twice (ts_ms, not ts_ms [ms])
+    assert "ts_ms," in header and "[ms]" not in header
+    assert "rms_error [rad]" in header and "cost [cost units]" in header
 
 
 def test_one_format_per_column():
     assert format_column([12123, 53224.0, 224520.3]) == ["12123", "53224", "224520"]  # not 1.212e+04 beside 53224
     assert format_column([0.6556, 1.967]) == ["0.656", "1.967"]
     assert format_column([900, 163, None]) == ["900", "163", "-"]
-    out = format_column([1e-14, 0.25])
-    assert all("e" in x for x in out)
+    # never scientific notation: fixed point, at most 6 places (JSON and CSV keep every digit)
+    assert format_column([1e-14, 0.25]) == ["0.000000", "0.250000"]
+    # a quantity's own precision: eta_d always 4 places, whole counts as integers
+    assert format_column([0.5, 0.2791], 4, whole=False) == ["0.5000", "0.2791"]
+    assert format_column([3.0, 12.0], 1) == ["3", "12"]
 
 
 @pytest.mark.skipif(shutil.which("pdflatex") is None, reason="pdflatex not installed")

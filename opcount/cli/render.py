@@ -16,7 +16,7 @@ from rich.text import Text
 
 from ..columns import units_for
 from ..escaping import terminal_text
-from ..export import (DisplayColumn, display_columns, legend, summary_items, to_csv, to_json,
+from ..export import (DisplayColumn, display_columns, legend, summary_items, table_scales, to_csv, to_json,
                       to_latex, to_markdown, write_atomic)
 from ..table import Table, as_table
 from .layout import boxed_width, fit_columns, min_width, natural_width, plain_width, share_width
@@ -125,9 +125,9 @@ def _print_fitted(cols, fit, console: Console) -> None:
     console.print(_rich_table(cols, fit.widths))
 
 
-def _print_pairs(summary: Mapping, width: int | None, console: Console) -> None:
+def _print_pairs(summary: Mapping, width: int | None, console: Console, scales) -> None:
     """The key/value block under a table, fitted like a table: values wrap between words."""
-    pairs = summary_items(summary)
+    pairs = summary_items(summary, scales)
     keys = [_shown(k) for k, _ in pairs]
     values = [_shown(v) for _, v in pairs]
     mins = [min_width("", keys, False), min_width("", values, False)]
@@ -152,14 +152,15 @@ def _rich(frame: Table, summary: Mapping | None, title: str, console: Console, w
     """Title, table, legend and key/value block within `width`; the names of columns left out."""
     if title:
         console.print(Text(_shown(title), style="italic"))  # wraps at words across the width
-    cols = display_columns(frame)
+    scales = table_scales(frame)
+    cols = display_columns(frame, scales)
     dropped = _print_table(cols, width, console, narrow, split)
     shown = [c for c in cols if c.name not in dropped]
     lines = legend(shown)
     if lines:
         console.print(Text("\n".join(_shown(x) for x in lines), style="dim"))
     if summary:
-        _print_pairs(summary, width, console)
+        _print_pairs(summary, width, console, scales)
     return dropped
 
 
