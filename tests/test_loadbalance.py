@@ -41,7 +41,7 @@ def test_never_slower_than_the_paper_scheme_or_recursive(dof, model, topology, o
 @pytest.mark.parametrize("dof", [6, 12])
 @pytest.mark.parametrize("hop", [0, 100])
 def test_never_slower_at_the_reported_sizes(dof, hop):
-    model = TimingModel(hop_latency=hop)
+    model = TimingModel(time_per_unit=1, hop_latency=hop)
     for objective in ("period", "latency"):
         b = balance(dof, model, objective=objective, exact=False)
         best = min(metric(time_form(dof, f, model), objective) for f in ("cse", "recursive"))
@@ -55,18 +55,18 @@ def test_never_slower_at_the_reported_sizes(dof, hop):
 
 def test_three_links_free_communication_is_optimal():
     # 163 cost units over 3 controllers: no period below ceil(163 / 3) = 55 exists.
-    b = balance(3, TimingModel(), objective="period", exact=True, time_limit=5)
+    b = balance(3, TimingModel(time_per_unit=1), objective="period", exact=True, time_limit=5)
     assert b.bound == 55 == math.ceil(163 / 3)
     assert b.timing.period == 55 and b.gap == 0
     assert b.heuristic is not None and b.heuristic_gap == b.heuristic[1] - 55
     assert b.eta_d == pytest.approx(163 / (3 * 55))
-    assert b.timing.period < time_form(3, "recursive", TimingModel()).period  # 72
+    assert b.timing.period < time_form(3, "recursive", TimingModel(time_per_unit=1)).period  # 72
 
 
 @pytest.mark.parametrize("topology", ["chain", "bus"])
 @pytest.mark.parametrize("hop", [0, 5, 100])
 def test_milp_bound_is_below_every_single_copy_schedule(topology, hop):
-    model = TimingModel(hop_latency=hop, per_scalar=1)
+    model = TimingModel(time_per_unit=1, hop_latency=hop, per_scalar=1)
     bound, status, nodes = period_bound(3, model, topology, time_limit=1)
     assert bound is not None
     b = balance(3, model, topology, objective="period", exact=False)
@@ -78,11 +78,11 @@ def test_milp_bound_is_below_every_single_copy_schedule(topology, hop):
 
 
 def test_single_copy_assignment_covers_every_quantity_once():
-    b = balance(4, TimingModel(hop_latency=3), objective="period", exact=False)
+    b = balance(4, TimingModel(time_per_unit=1, hop_latency=3), objective="period", exact=False)
     computed = [q.name for t in b.timing.plan.computes for q in t.quantities]
     assert sorted(computed) == sorted(q.name for q in derive_program(4).quantities)
     costs = b.timing.controller_costs
-    assert sum(costs) == time_form(4, "central", TimingModel()).latency  # every quantity once: 235
+    assert sum(costs) == time_form(4, "central", TimingModel(time_per_unit=1)).latency  # every quantity once: 235
     assert b.eta_d == pytest.approx(sum(costs) / (4 * max(costs)))
 
 
@@ -105,12 +105,12 @@ def test_free_communication_latency_beats_central():
     # The shared program has parallel work (omega_i, l_i omega_i^2, ... of every link at once):
     # with free messages a list schedule finishes well before one controller doing all of it.
     for dof in (3, 6):
-        b = balance(dof, TimingModel(), objective="latency")
-        assert b.timing.latency < time_form(dof, "central", TimingModel()).latency
+        b = balance(dof, TimingModel(time_per_unit=1), objective="latency")
+        assert b.timing.latency < time_form(dof, "central", TimingModel(time_per_unit=1)).latency
 
 
 def test_report_and_errors():
-    b = balance(3, TimingModel(hop_latency=100), objective="period", exact=True, time_limit=2)
+    b = balance(3, TimingModel(time_per_unit=1, hop_latency=100), objective="period", exact=True, time_limit=2)
     doc = json.loads(to_json(b.to_dict()))
     assert doc["strategy"] and doc["bound"] == 100 and doc["gap"] == 0
     assert list(b.to_pandas().columns) == ["strategy", "latency", "period"]
@@ -122,7 +122,7 @@ def test_balanced_schedule_does_not_depend_on_hash_seed_or_clock():
     # The MILP stops on a node count, and its rows are built in a fixed order: the same question
     # gives the same schedule in every process (sympy symbols hash differently per PYTHONHASHSEED).
     code = ("from opcount.distributed.loadbalance import balance; from opcount.distributed.timing import TimingModel; "
-            "b = balance(3, TimingModel(hop_latency=5), objective='period', exact=True); "
+            "b = balance(3, TimingModel(time_per_unit=1, hop_latency=5), objective='period', exact=True); "
             "print(b.strategy, b.timing.latency, b.timing.period, b.assignment)")
     outs = {subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
                            env={**os.environ, "PYTHONHASHSEED": seed}).stdout for seed in ("0", "1")}

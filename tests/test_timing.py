@@ -121,37 +121,37 @@ def test_hand_formulas_three_links(model):
 
 
 def test_rounds_and_critical_compute():
-    r = time_form(3, "recursive", TimingModel(hop_latency=10))
+    r = time_form(3, "recursive", TimingModel(time_per_unit=1, hop_latency=10))
     assert (r.rounds, r.critical_compute) == (4, 163)
     assert r.bottleneck == "K2"
-    p = time_form(3, "cse", TimingModel(hop_latency=10))
+    p = time_form(3, "cse", TimingModel(time_per_unit=1, hop_latency=10))
     assert (p.rounds, p.critical_compute) == (2, 163)
-    c = time_form(3, "central", TimingModel(hop_latency=10))
+    c = time_form(3, "central", TimingModel(time_per_unit=1, hop_latency=10))
     assert c.eta_d == pytest.approx(1 / 3)  # one controller does all, the others relay
 
 
 def test_free_communication_the_paper_scheme_is_no_faster_than_central():
     # With messages free, the paper's K1 computes everything the central controller does.
     for dof in (2, 3, 6, 12):
-        m = TimingModel()
+        m = TimingModel(time_per_unit=1)
         assert time_form(dof, "cse", m).latency == time_form(dof, "central", m).latency
         assert time_form(dof, "tree", m).latency >= time_form(dof, "cse", m).latency
 
 
 def test_compare_names_only_correct_forms_best():
-    c = compare_timing(3, TimingModel(hop_latency=100), forms=FORMS, balance=False)
+    c = compare_timing(3, TimingModel(time_per_unit=1, hop_latency=100), forms=FORMS, balance=False)
     assert c.best_latency == "cse"
     assert c.best_period == "recursive"
     frame = c.to_pandas()
     assert list(frame["form"]) == list(FORMS)
     assert dict(zip(frame["form"], frame["correct"]))["paper"] is False
     # ties are all named
-    tie = compare_timing(3, TimingModel(), forms=("cse", "central"), balance=False)
+    tie = compare_timing(3, TimingModel(time_per_unit=1), forms=("cse", "central"), balance=False)
     assert tie.best_latency == "cse, central"
 
 
 def test_sweep_table():
-    sweep = timing_sweep(3, [0, 50, 100], forms=("cse", "recursive"), balance=False)
+    sweep = timing_sweep(3, [0, 50, 100], TimingModel(time_per_unit=1), forms=("cse", "recursive"), balance=False)
     assert list(sweep.columns) == ["hop_latency", "form", "latency", "period"]
     assert len(sweep) == 6
     rec = sweep[sweep.form == "recursive"]
@@ -165,16 +165,16 @@ def test_bad_models():
 
 
 def test_graph_resource_edges_follow_the_schedule():
-    g = task_graph(communication_plan(3, "cse", "bus"), TimingModel(hop_latency=10))
+    g = task_graph(communication_plan(3, "cse", "bus"), TimingModel(time_per_unit=1, hop_latency=10))
     on_bus = [i for i in g.sequence if g.tasks[i].resource == ("bus",)]
     assert [g.resource_pred[i] for i in on_bus] == [None, *on_bus[:-1]]
-    r = time_plan(communication_plan(3, "cse", "bus"), TimingModel(hop_latency=10))
+    r = time_plan(communication_plan(3, "cse", "bus"), TimingModel(time_per_unit=1, hop_latency=10))
     assert dict(r.busy)[("bus",)] == 30 and r.period == 163
 
 
 def test_paper_form_counts_as_correct_only_up_to_two_links():
     for dof, expected in ((1, True), (2, True), (3, False)):
-        c = compare_timing(dof, TimingModel(), forms=("paper", "paper-terms", "cse"), balance=False)
+        c = compare_timing(dof, TimingModel(time_per_unit=1), forms=("paper", "paper-terms", "cse"), balance=False)
         assert list(c.to_pandas()["correct"]) == [expected, expected, True]
         # paper-terms is not charged for its precomputed terms: never named best
         assert "paper-terms" not in c.best_latency and "paper-terms" not in c.best_period
@@ -188,5 +188,5 @@ def test_compare_timing_reports_progress_over_every_scheme():
         seen.extend(steps)
         return steps
 
-    compare_timing(3, TimingModel(), forms=("cse", "recursive"), progress=progress, exact=False)
+    compare_timing(3, TimingModel(time_per_unit=1), forms=("cse", "recursive"), progress=progress, exact=False)
     assert seen == [("form", "cse"), ("form", "recursive"), ("balance", "period"), ("balance", "latency")]

@@ -18,7 +18,7 @@ __all__ = ["command", "DEFAULT_TIME_PER_UNIT"]
 
 #: Seconds per cost unit unless given: one cost unit per microsecond (the processor assumption
 #: every command shares; `opcount simulate` uses the same figure).
-DEFAULT_TIME_PER_UNIT = 1e-6
+from ..distributed.timing import DEFAULT_TIME_PER_UNIT  # noqa: E402  (re-exported: the CLI default)
 
 
 @click.command("compare")

@@ -31,6 +31,7 @@ from .communication import Plan, Task, communication_plan
 from .workload import Workload, workload
 
 __all__ = [
+    "DEFAULT_TIME_PER_UNIT",
     "TimingModel",
     "TaskGraph",
     "TimingResult",
@@ -44,6 +45,11 @@ __all__ = [
 CORRECT_FORMS = tuple(f for f in FORMS if f not in PAPER_FORMS)
 
 
+#: Seconds per cost unit when none is given: an assumed processor doing one cost unit (one
+#: addition) per microsecond. `compare`, `simulate` and `TimingModel()` share it.
+DEFAULT_TIME_PER_UNIT = 1e-6
+
+
 @dataclass(frozen=True)
 class TimingModel:
     """How long work and messages take.
@@ -51,7 +57,8 @@ class TimingModel:
     Attributes
     ----------
     time_per_unit : float
-        Seconds per cost unit of computation.
+        Seconds per cost unit of computation (default `DEFAULT_TIME_PER_UNIT`, 1 µs, as the CLI;
+        give 1 to read every time in cost units).
     hop_latency : float
         Seconds per message per hop (one link, or one bus transfer).
     per_scalar : float
@@ -60,7 +67,7 @@ class TimingModel:
         Cost units of one addition and one multiplication (the paper: 1 and 4).
     """
 
-    time_per_unit: Real = 1
+    time_per_unit: Real = DEFAULT_TIME_PER_UNIT
     hop_latency: Real = 0
     per_scalar: Real = 0
     add_cost: Real = 1
@@ -313,7 +320,7 @@ def time_form(arm: int | Workload, form: str, model: TimingModel | None = None, 
 
     Examples
     --------
-    >>> r = time_form(3, "recursive", TimingModel(hop_latency=10))
+    >>> r = time_form(3, "recursive", TimingModel(time_per_unit=1, hop_latency=10))
     >>> r.latency, r.period, r.rounds
     (203, 72, 4)
     """

@@ -88,7 +88,7 @@ __all__ = [
 ]
 
 DEFAULT_KP = 100.0  # 1/s^2: w = 10 rad/s
-DEFAULT_TIME_PER_UNIT = 1e-6  # s per cost unit (one addition)
+from ..distributed.timing import DEFAULT_TIME_PER_UNIT  # noqa: E402  s per cost unit, as TimingModel()
 DEFAULT_PLANT_STEP = 1e-4  # s
 DEFAULT_INITIAL_ERROR = 0.0  # rad
 DEFAULT_DURATION = 10.0  # s
