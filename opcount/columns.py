@@ -33,6 +33,7 @@ class Column:
     latex: str | None = None  # header in LaTeX (math); default: `short`, escaped
     decimals: int | None = None  # None: the unit's (`DECIMALS`); times: the table's
     own_scale: bool = False  # a time that is not one of the table's times (seconds per cost unit)
+    identifier: bool = False  # names a row (joint 1, link 2): a label even when it is a number
 
     @property
     def places(self) -> int | None:
@@ -52,7 +53,7 @@ DECIMALS = {"count": 1, "cost units": 2, "1": 3, "cost units per operation": 2}
 COST = "cost units"
 _C = Column
 COLUMNS: dict[str, Column] = {
-    "joint": _C("joint", None, "joint controller K_i (central: the one central controller)"),
+    "joint": _C("joint", None, "joint controller K_i (central: the one central controller)", identifier=True),
     "N": _C("N", "count", "degrees of freedom"),
     "form": _C("form", None, "what each controller evaluates (README, Forms)"),
     "controllers": _C("ctrl", "count", "number of controllers"),
@@ -126,7 +127,7 @@ COLUMNS: dict[str, Column] = {
     "best": _C("best", None, "the model with the smallest held-out miss"),
     "name": _C("name", None, "a torque or program quantity"),
     "description": _C("description", None, "what the quantity is"),
-    "link": _C("link", None, "the link the quantity belongs to"),
+    "link": _C("link", None, "the link the quantity belongs to", identifier=True),
     "symbols": _C("symbols", None, "what each symbol of the expressions means"),
     "inlined": _C("inlined", None, "the term written out"),
     "latex": _C("latex", None, "the term in LaTeX"),
@@ -169,8 +170,9 @@ def column(name: str) -> Column:
         model, part = m.groups()
         if part == " held-out mean rel. error":
             return Column(name, "1", f"{model}: mean |predicted - actual| / actual over the held-out N", decimals=4)
+        if part == " R^2 (fit set)":  # printed by the fit itself, 6 significant digits
+            return Column(name, "1", "coefficient of determination on the fitted N", decimals=6)
         return Column(name, None, {None: f"{model}: the fitted formula", " method": "how it was fitted",
-                                   " R^2 (fit set)": "coefficient of determination on the fitted N",
                                    " held-out geo-mean miss": "geometric mean of max(a/p, p/a) over the held-out N",
                                    " held-out worst miss": "largest max(a/p, p/a) and its N"}[part])
     if m := _FIT_BEST.match(name):
