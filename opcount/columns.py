@@ -42,8 +42,9 @@ class Column:
 
     @property
     def whole(self) -> bool:
-        """Whole-valued cells print as integers (counts, costs), not as 3.00."""
-        return self.unit in ("count", COST)
+        """Whole-valued cells print as integers (counts, costs, row numbers), not as 3.00;
+        a ratio keeps its places (η_d 1.0000)."""
+        return self.unit != "1"
 
 
 #: Decimals per unit, when a column does not name its own.
@@ -127,7 +128,16 @@ COLUMNS: dict[str, Column] = {
     "best": _C("best", None, "the model with the smallest held-out miss"),
     "name": _C("name", None, "a torque or program quantity"),
     "description": _C("description", None, "what the quantity is"),
-    "link": _C("link", None, "the link the quantity belongs to", identifier=True),
+    "link": _C("link", None, "the link a quantity belongs to; for a message, the link i-j between K_i and K_j",
+               identifier=True),
+    "order": _C("#", None, "the message's place in the cycle's send order", identifier=True),
+    "direction": _C("direction", None, "to tip (K_i to K_i+1), to base (K_i+1 to K_i), or broadcast on a bus"),
+    "from": _C("from", None, "the sending controller"),
+    "to": _C("to", None, "the receiving controller"),
+    "sweep": _C("sweep", None, "forward, backward (the recursive split), state (gathered), torques (sent back)"),
+    "scalars": _C("scalars", "count", "scalars the message carries"),
+    "carries": _C("carries", None, "the scalars sent (opcount derive --program says what each is)"),
+    "forms": _C("forms", None, "the forms compared"),
     "symbols": _C("symbols", None, "what each symbol of the expressions means"),
     "inlined": _C("inlined", None, "the term written out"),
     "latex": _C("latex", None, "the term in LaTeX"),
@@ -150,6 +160,7 @@ _MODEL = re.compile(r"^(poly\d+|exp)(_rel_err|_ratio)?$")
 _FIT_KEY = re.compile(r"^(?:\S+ )?(poly\d+|exp)( method| R\^2 \(fit set\)| held-out mean rel\. error"
                       r"| held-out geo-mean miss| held-out worst miss)?$")
 _FIT_BEST = re.compile(r"^(?:\S+ )?best (extrapolating model|chosen by)$")
+_SWEEP = re.compile(r"^sweep (forward|backward|state|torques)$")
 _JOINT = re.compile(r"^joint_(\d+)$")
 
 
@@ -175,6 +186,8 @@ def column(name: str) -> Column:
         return Column(name, None, {None: f"{model}: the fitted formula", " method": "how it was fitted",
                                    " held-out geo-mean miss": "geometric mean of max(a/p, p/a) over the held-out N",
                                    " held-out worst miss": "largest max(a/p, p/a) and its N"}[part])
+    if m := _SWEEP.match(name):
+        return Column(name, None, f"what the {m.group(1)} messages are")
     if m := _FIT_BEST.match(name):
         return Column(name, None, "the model with the smallest held-out geo-mean miss")
     if m := _JOINT.match(name):

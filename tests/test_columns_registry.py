@@ -25,6 +25,8 @@ RUNS = [
     ["simulate", "--dof", "2", "--duration", "0.1", "-c", "pid", "-c", "central"],
     ["simulate", "--dof", "2", "--duration", "0.1", "-c", "pid", "--sweep-time-per-unit", "1e-6,2e-6"],
     ["derive", "--dof", "2"],
+    ["messages", "--dof", "3"],
+    ["messages", "--dof", "3", "--form", "central", "--topology", "bus"],
 ]
 
 

@@ -41,6 +41,7 @@ RUNS = [
     ["simulate", "--dof", "2", "--duration", "0.2"],
     ["analyze", "--urdf", str(UR5), "--tip", UR5_TIP],
     ["compare", "--urdf", str(UR5), "--tip", UR5_TIP],
+    ["messages", "--urdf", str(UR5), "--tip", UR5_TIP],
 ]
 WIDTHS = [60, 80, 100]
 _ESC = re.compile(r"\x1b\[[0-9;?]*[A-Za-z]|\x1b\][^\x07]*\x07")

@@ -105,6 +105,7 @@ COMMANDS = {
     "compare": "Compare every form: per-joint costs, max joint cost, centralized costs, eta_d, speed-up.",
     "derive": "Print the joint torques tau_i of the planar N-R arm.",
     "fit": "Fit cost models on --dof, judge them on --holdout (Eq. 3 done honestly).",
+    "messages": "List every message of one control cycle: link, direction, sweep, scalars and what they carry.",
     "generate": "Write C99 controllers: joint_<i>.c per joint (Eq. 4), central.c, messages, header, Makefile.",
     "report": "Reproduce the paper in one document: its printed numbers beside opcount's and the physics.",
     "simulate": "Simulate the arm under each controller, sampled every T_s, torques applied T_d later.",
