@@ -79,7 +79,8 @@ COLUMNS: dict[str, Column] = {
     "speedup_shared": _C("speedup sh", "1", "sharing central cost / max C_T", r"speedup$^\mathrm{sh}$", 3),
     "latency": _C("latency", "s", "state sampled to last torque applied"),
     "period": _C("period", "s", "pipelined period: the busiest processor or link"),
-    "bottleneck": _C("bottleneck", None, "the resource that sets the period"),
+    "bottleneck": _C("bottleneck", None, "the resource that sets the period: K_i (controller i's processor), "
+                                         "K_i->K_j (one direction of a link) or bus"),
     "rounds": _C("rounds", "count", "message rounds on the critical path"),
     "critical_compute": _C("crit comp", COST, "computation on the critical path"),
     "scalars_per_cycle": _C("scalars", "count", "scalars sent per control cycle"),
@@ -147,10 +148,16 @@ COLUMNS: dict[str, Column] = {
 #: The balanced schedules' summary keys (compare with --time-per-unit): objective period or latency.
 for _objective in ("period", "latency"):
     COLUMNS[f"balanced_{_objective}_strategy"] = _C("strategy", None, "how the schedule was found: "
-                                                    "sweep/balanced-start, list/w=K (list scheduling, window K), "
-                                                    "exact (branch and bound)")
+                                                    "sweep/recursive-start or sweep/balanced-start (cuts of the "
+                                                    "recursive split moved one at a time, from the split or from "
+                                                    "even loads), list/w=K (list scheduling, K quantities "
+                                                    "looked ahead)")
     COLUMNS[f"balanced_{_objective}_lower_bound"] = _C("lower bound", "s", f"no schedule has a shorter {_objective}")
-    COLUMNS[f"balanced_{_objective}_bound_from"] = _C("bound from", None, "how the lower bound was proved")
+    COLUMNS[f"balanced_{_objective}_bound_from"] = _C("bound from", None, "how the lower bound was proved: "
+                                                      "optimal (the MILP solved), bound only (the solver's best "
+                                                      "bound when it stopped), simple bound (1/N of the work, "
+                                                      "or one message per link, whichever is larger), not "
+                                                      "computed")
     COLUMNS[f"balanced_{_objective}_gap"] = _C("gap", "s", f"{_objective} minus the lower bound")
     COLUMNS[f"balanced_{_objective}_heuristic_gap"] = _C("heuristic gap", "s",
                                                          f"the heuristic's {_objective} minus the lower bound")

@@ -24,7 +24,7 @@ from .paths import check_writable, probe_folder
 from .table import Table, as_table
 
 __all__ = ["FORMATS", "format_cell", "format_column", "format_quantity", "table_scales", "DisplayColumn", "display_columns", "legend",
-           "summary_items", "summary_label", "to_markdown", "to_latex", "to_csv", "to_json", "write_atomic", "check_writable",
+           "summary_items", "summary_label", "summary_legend", "to_markdown", "to_latex", "to_csv", "to_json", "write_atomic", "check_writable",
            "check_distinct_outputs", "probe_folder"]
 
 FORMATS = ("table", "markdown", "csv", "json", "latex")
@@ -207,13 +207,41 @@ def display_columns(frame, scales: Mapping | None = None) -> list[DisplayColumn]
     return out
 
 
-def legend(columns: list[DisplayColumn]) -> list[str]:
-    """One line per shown header that is not self-explaining, and the unit abbreviations used."""
+#: Columns whose header is their name but whose meaning or values still need a line.
+EXPLAINED = {"bottleneck", "correct", "status", "sweep", "direction", "carries", "trig", "set", "rounds",
+             "sign", "accounting"}
+
+
+def legend(columns: list[DisplayColumn], quantities=()) -> list[str]:
+    """One line per shown header that is not self-explaining, one per row quantity of a table
+    whose rows are quantities (`quantities`: their names), and the unit abbreviations used."""
     lines = [f"{c.header.split(' (')[0]}: {c.description}" for c in columns
-             if c.description and c.header.split(" (")[0] != c.name]
+             if c.description and (c.header.split(" (")[0] != c.name or c.name in EXPLAINED)]
+    for name in quantities:
+        label = _quantity_label(str(name)).split(" (")[0]
+        if str(name).startswith("joint_") and str(name)[6:].isdigit():
+            lines.append(f"{label}: cost of joint controller K{str(name)[6:]}")
+        elif (info := column(name)).description:
+            lines.append(f"{label}: {info.description}")
     if any(COST_ABBREV in c.header or any(f"({COST_ABBREV})" in x for x in c.cells) for c in columns):
         lines.append(f"{COST_ABBREV}: cost units, add_cost x adds + mul_cost x mults")
     return lines
+
+
+def summary_legend(summary: Mapping | None) -> list[str]:
+    """What the named values of a key/value block mean (scheme strategies, bound kinds)."""
+    keys = [k for k in (summary or {}) if str(k).endswith(("_strategy", "_bound_from")) or str(k).startswith("sweep ")]
+    out = []
+    for k in keys:
+        info = column(k)
+        if info.description and not str(k).startswith("sweep ") and info.description not in [x.split(": ", 1)[1] for x in out]:
+            out.append(f"{info.short}: {info.description}")
+    return out
+
+
+def _quantities(frame) -> list:
+    frame = as_table(frame)
+    return frame.column("quantity") if "quantity" in frame.columns else []
 
 
 def to_markdown(frame, summary: Mapping | None = None, notes=()) -> str:
@@ -226,7 +254,7 @@ def to_markdown(frame, summary: Mapping | None = None, notes=()) -> str:
         keys, values = map(list, zip(*summary_items(summary, scales)))
         text += "\n" + _markdown_table(["quantity", "value"], [keys, values],
                                         [False, all(_looks_numeric(v) for v in values)])
-    if lines := legend(cols):
+    if lines := legend(cols, _quantities(frame)) + summary_legend(summary):
         text += "\n" + "".join(f"- {markdown_text(line)}\n" for line in lines)
     for note in notes:
         text += f"\n> note: {markdown_text(note)}\n"
@@ -283,7 +311,7 @@ def to_latex(frame, summary: Mapping | None = None, notes=(), title: str = "",
             out.append(r"\multicolumn{" + str(len(cols)) + "}{l}{" + latex_text(f"{key}: {value}")
                        + r"} \\")
     out += [r"\bottomrule", r"\end{tabular}"]
-    lines = legend(cols) + [f"note: {n}" for n in notes]
+    lines = legend(cols, _quantities(frame)) + [f"note: {n}" for n in notes]
     if lines:
         out.append(r"\par{\footnotesize " + r" \\ ".join(latex_text(x) for x in lines) + "}")
     return "\n".join(out) + "\n"

@@ -270,3 +270,16 @@ def test_sweep_figure_ticks_never_collide(values):
     assert "x: diverged" not in fig.get_suptitle()  # nothing diverged
     _assert_legend_outside(fig)
     _assert_ticks_apart(fig)
+
+
+def test_the_n_axis_shows_whole_numbers():
+    # N is a number of joints: the sweep figures' N axes have no 2.5 or 3.5 ticks.
+    from opcount.analysis.sweep import sweep
+    from opcount.plots.sweep import figure_counts, figure_eta
+
+    result = sweep([2, 3, 4, 5, 6], ["tree"])
+    for fig in (figure_counts(result, [], True), figure_eta(result)):
+        for ax in fig.axes:
+            ticks = [float(t) for t in ax.get_xticks()]
+            if ticks and ax.get_xlabel().startswith("N"):
+                assert all(t.is_integer() for t in ticks), ticks

@@ -103,7 +103,7 @@ def _flush_stdout() -> None:
 COMMANDS = {
     "analyze": "Count additions and multiplications per joint controller (the paper's Table 1).",
     "compare": "Compare every form: per-joint costs, max joint cost, centralized costs, eta_d, speed-up.",
-    "derive": "Print the joint torques tau_i of the planar N-R arm.",
+    "derive": "Print the joint torques tau_i of the planar N-R arm or a serial arm (--urdf, --dh).",
     "fit": "Fit cost models on --dof, judge them on --holdout (Eq. 3 done honestly).",
     "messages": "List every message of one control cycle: link, direction, sweep, scalars and what they carry.",
     "generate": "Write C99 controllers: joint_<i>.c per joint (Eq. 4), central.c, messages, header, Makefile.",

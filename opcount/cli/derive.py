@@ -74,7 +74,7 @@ def _signed(term, first: bool) -> str:
 @output_options
 def command(dof, form, latex, show_program, control_law, urdf, dh_file, base, tip, snap, numeric_inertia,
             symbolic_geometry, fmt, output):
-    """Print the joint torques tau_i of the planar N-R arm.
+    """Print the joint torques tau_i of the planar N-R arm or a serial arm (--urdf, --dh).
 
     Symbols: s_i, c_i = sin q_i, cos q_i; qd_i, qdd_i = joint rate and acceleration;
     m_i, l_i = tip mass and link length; g = gravity.

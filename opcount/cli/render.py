@@ -16,7 +16,7 @@ from rich.text import Text
 
 from ..columns import units_for
 from ..escaping import terminal_text
-from ..export import (DisplayColumn, display_columns, legend, summary_items, table_scales, to_csv, to_json,
+from ..export import (DisplayColumn, display_columns, legend, summary_items, summary_legend, table_scales, to_csv, to_json,
                       to_latex, to_markdown, write_atomic)
 from ..table import Table, as_table
 from .layout import boxed_width, fit_columns, min_width, natural_width, plain_width, share_width
@@ -156,11 +156,13 @@ def _rich(frame: Table, summary: Mapping | None, title: str, console: Console, w
     cols = display_columns(frame, scales)
     dropped = _print_table(cols, width, console, narrow, split)
     shown = [c for c in cols if c.name not in dropped]
-    lines = legend(shown)
+    lines = legend(shown, frame.column("quantity") if "quantity" in frame.columns else ())
     if lines:
         console.print(Text("\n".join(_shown(x) for x in lines), style="dim"))
     if summary:
         _print_pairs(summary, width, console, scales)
+        if lines := summary_legend(summary):
+            console.print(Text("\n".join(_shown(x) for x in lines), style="dim"))
     return dropped
 
 

@@ -78,7 +78,8 @@ def _vec(name, help_text):
 @dof_option(required=False)
 @arm_options
 @click.option("--controller", "-c", "controllers", type=click.Choice([*_CONTROLLERS, "recursive"]), multiple=True,
-              help="Controller to run; repeat for several (default: all four; 'recursive' on request).")
+              help="Controller to run; repeat for several (default: distributed, central, pid and, for the planar "
+                   "arm, paper; 'recursive' on request).")
 @_num("--duration", "10", "Simulated time in s.")
 @click.option("--accounting", type=click.Choice(["paper", "honest"]), default=None,
               help="paper: tree per joint, central pays the sum (C_Tc); honest: cse per joint vs central form "

@@ -13,6 +13,7 @@ from collections.abc import Sequence
 import numpy as np
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
+from matplotlib.ticker import MaxNLocator
 
 from ..analysis.costfit import FitComparison
 from ..analysis.sweep import QUANTITIES, SweepResult, format_dofs
@@ -102,6 +103,7 @@ def figure_counts(result: SweepResult, fits: Sequence[FitComparison] = (), log: 
             if counted:  # a fitted curve that dives below the counts does not stretch the axis
                 ax.set_ylim(bottom=max(ax.get_ylim()[0], min(counted) / 3))
         ax.set_xlabel(_X_LABEL)
+        ax.xaxis.set_major_locator(MaxNLocator(integer=True))  # N is a whole number: no 2.5 on the axis
         ax.set_ylabel(ylabel)
         ax.set_title(title)
         ax.grid(True, which="both" if log else "major", alpha=0.3)
@@ -150,6 +152,7 @@ def figure_eta(result: SweepResult) -> Figure:
     notes = {"eta_d": mark_coincident(ax)}
     ideal = ax.axhline(1.0, color="grey", lw=0.8, ls="--", label="ideal (even split)")
     ax.set_xlabel(_X_LABEL)
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
     ax.set_ylabel("η_d = (C_Tc/N) / max C_Ti (dimensionless)")
     ax.set_ylim(0, 1.05)
     ax.set_title("Distribution effectiveness against N (Eq. 6; Table 2 is 'paper', N=2..6)")
