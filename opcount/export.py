@@ -23,9 +23,9 @@ from .escaping import csv_cell, latex_text, markdown_text, visible
 from .paths import check_writable, probe_folder
 from .table import Table, as_table
 
-__all__ = ["FORMATS", "format_cell", "format_column", "format_quantity", "table_scales", "DisplayColumn", "display_columns", "legend",
-           "summary_items", "summary_label", "summary_legend", "to_markdown", "to_latex", "to_csv", "to_json", "write_atomic", "check_writable",
-           "check_distinct_outputs", "probe_folder"]
+__all__ = ["FORMATS", "format_cell", "format_column", "format_quantity", "table_scales", "DisplayColumn",
+           "display_columns", "legend", "summary_items", "summary_label", "summary_legend", "to_markdown", "to_latex",
+           "to_csv", "to_json", "write_atomic", "check_writable", "check_distinct_outputs", "probe_folder"]
 
 FORMATS = ("table", "markdown", "csv", "json", "latex")
 
@@ -231,11 +231,12 @@ def legend(columns: list[DisplayColumn], quantities=()) -> list[str]:
 def summary_legend(summary: Mapping | None) -> list[str]:
     """What the named values of a key/value block mean (scheme strategies, bound kinds)."""
     keys = [k for k in (summary or {}) if str(k).endswith(("_strategy", "_bound_from")) or str(k).startswith("sweep ")]
-    out = []
+    out: list[str] = []
     for k in keys:
         info = column(k)
-        if info.description and not str(k).startswith("sweep ") and info.description not in [x.split(": ", 1)[1] for x in out]:
-            out.append(f"{info.short}: {info.description}")
+        line = f"{info.short}: {info.description}"
+        if info.description and not str(k).startswith("sweep ") and line not in out:  # period and latency share one
+            out.append(line)
     return out
 
 

@@ -9,9 +9,9 @@ import json
 
 import pytest
 from click.testing import CliRunner
+from test_spatial import URDFS
 
 from opcount.cli import cli
-from test_spatial import URDFS
 
 
 def _run(*args):

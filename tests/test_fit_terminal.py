@@ -18,11 +18,10 @@ import subprocess
 import sys
 import termios
 import threading
-from functools import lru_cache
+from functools import cache
 
 import pytest
 from rich.cells import cell_len
-
 from test_spatial import URDFS
 
 ENV = {k: v for k, v in os.environ.items() if k not in ("COLUMNS", "LINES")}
@@ -87,7 +86,7 @@ def piped(args, columns: int | None, fmt: str = "table") -> str:
     return res.stdout.decode() + ("" if fmt != "table" else res.stderr.decode())
 
 
-@lru_cache(maxsize=None)
+@cache
 def _csv(args: tuple) -> str:
     return piped(list(args), None, "csv")
 

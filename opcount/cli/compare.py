@@ -7,6 +7,7 @@ import click
 from ..analysis.analyze import check_cost_weight
 from ..analysis.comparison import compare_forms
 from ..counting.forms import FORMS
+from ..distributed.timing import DEFAULT_TIME_PER_UNIT  # one cost unit per µs, as simulate (re-exported)
 from ..errors import InvalidInputError
 from ..export import check_distinct_outputs
 from ..plots.figure import check_plot_path
@@ -15,10 +16,6 @@ from .options import DEFAULT_DOF, checked, cost_options, dof_option, output_opti
 from .render import emit, note, track
 
 __all__ = ["command", "DEFAULT_TIME_PER_UNIT"]
-
-#: Seconds per cost unit unless given: one cost unit per microsecond (the processor assumption
-#: every command shares; `opcount simulate` uses the same figure).
-from ..distributed.timing import DEFAULT_TIME_PER_UNIT  # noqa: E402  (re-exported: the CLI default)
 
 
 @click.command("compare")

@@ -16,8 +16,19 @@ from rich.text import Text
 
 from ..columns import units_for
 from ..escaping import terminal_text
-from ..export import (DisplayColumn, display_columns, legend, summary_items, summary_legend, table_scales, to_csv, to_json,
-                      to_latex, to_markdown, write_atomic)
+from ..export import (
+    DisplayColumn,
+    display_columns,
+    legend,
+    summary_items,
+    summary_legend,
+    table_scales,
+    to_csv,
+    to_json,
+    to_latex,
+    to_markdown,
+    write_atomic,
+)
 from ..table import Table, as_table
 from .layout import boxed_width, fit_columns, min_width, natural_width, plain_width, share_width
 

@@ -43,6 +43,7 @@ import numpy as np
 import pandas as pd
 
 from ..analysis.analyze import check_cost_weight
+from ..distributed.timing import DEFAULT_TIME_PER_UNIT  # s per cost unit, as TimingModel() and compare
 from ..errors import InvalidInputError
 from ..model.arm import PlanarArm
 from ..model.chain import Chain
@@ -88,7 +89,6 @@ __all__ = [
 ]
 
 DEFAULT_KP = 100.0  # 1/s^2: w = 10 rad/s
-from ..distributed.timing import DEFAULT_TIME_PER_UNIT  # noqa: E402  s per cost unit, as TimingModel()
 DEFAULT_PLANT_STEP = 1e-4  # s
 DEFAULT_INITIAL_ERROR = 0.0  # rad
 DEFAULT_DURATION = 10.0  # s
