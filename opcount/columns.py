@@ -250,7 +250,7 @@ def to_base(name: str, value):
 
 def table_scale(base: str, values) -> tuple[str, float, int]:
     """One unit and one number of decimals for every value of quantity `base` in a table: the
-    largest unit in which the smallest nonzero value is >= 1 (so none reads 0.000), unless the
+    largest unit in which the smallest nonzero value is >= 0.1 (so none reads 0.000), unless the
     largest would then pass 10^6; decimals to show 4 significant digits of the smallest, at
     most 3."""
     scales = SCALES[base]
@@ -258,7 +258,7 @@ def table_scale(base: str, values) -> tuple[str, float, int]:
     if not values:
         return scales[0][0], 1.0, 0
     low, top = min(values), max(values)
-    at = next((i for i, (_, factor) in enumerate(scales) if low >= factor), len(scales) - 1)
+    at = next((i for i, (_, factor) in enumerate(scales) if low >= 0.1 * factor), len(scales) - 1)
     while at > 0 and top / scales[at][1] >= 1e6:
         at -= 1
     unit, factor = scales[at]
