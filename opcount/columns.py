@@ -137,7 +137,8 @@ COLUMNS: dict[str, Column] = {
     "to": _C("to", None, "the receiving controller"),
     "sweep": _C("sweep", None, "forward, backward (the recursive split), state (gathered), torques (sent back)"),
     "scalars": _C("scalars", "count", "scalars the message carries"),
-    "carries": _C("carries", None, "the scalars sent (opcount derive --program says what each is)"),
+    "carries": _C("carries", None, "the scalars sent (opcount derive --key lists the symbols, "
+                                   "opcount derive --program says what each is)"),
     "forms": _C("forms", None, "the forms compared"),
     "symbols": _C("symbols", None, "what each symbol of the expressions means"),
     "inlined": _C("inlined", None, "the term written out"),

@@ -102,3 +102,21 @@ def test_a_urdf_chains_split():
 def test_bad_input_is_one_line(args, says):
     res = CliRunner().invoke(cli, ["messages", *args])
     assert res.exit_code == 2 and says in res.output and len(res.output.strip().splitlines()) == 1
+
+
+@pytest.mark.parametrize("model", [["--dof", "3"], ["--urdf", str(URDFS["ur5"][0]), "--tip", URDFS["ur5"][2]]],
+                         ids=["3R", "ur5"])
+def test_every_name_a_message_carries_is_in_the_derive_key(model):
+    import re
+
+    carried = {s for r in _json(*model)["messages"] for s in r["carries"]}
+    res = CliRunner().invoke(cli, ["derive", "--key", *model, "--format", "json"])
+    assert res.exit_code == 0, res.output
+    key = json.loads(res.stdout)
+    described = {r["name"]: r["description"] for r in key["rows"]}
+    assert all(described.values())
+    inputs = {s for s in carried if re.fullmatch(r"q(d|dd)?\d+", s)}  # joint states: the symbols key
+    assert carried - inputs <= set(described), sorted(carried - inputs - set(described))
+    assert "qd_i" in key["symbols"] and "qdd_i" in key["symbols"]
+    if "U2xy" in described:  # the chain's U and t names are spelled out in the symbols key too
+        assert "U<i><a><b>" in key["symbols"] and "t<i>" in key["symbols"]

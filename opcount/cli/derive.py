@@ -32,7 +32,11 @@ CHAIN_SYMBOL_KEY = ("s_i, c_i: sin q_i, cos q_i; qd_i, qdd_i: joint rate and acc
                     "m_i, mx_i..mz_i, XX_i..ZZ_i: mass, first moments and inertia of link i about its joint "
                     "frame; Ia_i, fv_i, fc_i: armature, viscous and Coulomb friction; px_i..: placement of joint "
                     "i (--symbolic-geometry); w, dw, a, F, N, f, n: angular velocity and acceleration, linear "
-                    "acceleration, inertial force and moment, joint force and moment of each link")
+                    "acceleration, inertial force and moment, joint force and moment of each link (w2x: the "
+                    "x component of link 2's); w<i><a><b> (w1zz): the product w<i><a> w<i><b>; U<i><a><b> "
+                    "(U2xy): entry a, b of U_i = [dw_i]x + [w_i]x [w_i]x, which takes a point fixed on link i "
+                    "to its acceleration relative to the origin; t<i> (t2y): acceleration of origin i in frame "
+                    "i-1, before it is turned into frame i")
 
 #: Characters of LaTeX per line when a torque is broken over lines.
 LINE_CHARS = 100
@@ -70,10 +74,13 @@ def _signed(term, first: bool) -> str:
 @click.option("--program", "show_program", is_flag=True,
               help="Print the named quantities (any N) instead of inlined torques.")
 @click.option("--control-law", is_flag=True, help="Commanded accelerations of Eq. 4 in place of qdd.")
+@click.option("--key", "show_key", is_flag=True,
+              help="Print the key instead: every named quantity (the names `opcount messages` shows) with "
+                   "its link and meaning, and what the input symbols stand for.")
 @chain_options
 @output_options
-def command(dof, form, latex, show_program, control_law, urdf, dh_file, base, tip, snap, numeric_inertia,
-            symbolic_geometry, fmt, output):
+def command(dof, form, latex, show_program, control_law, show_key, urdf, dh_file, base, tip, snap,
+            numeric_inertia, symbolic_geometry, fmt, output):
     """Print the joint torques tau_i of the planar N-R arm or a serial arm (--urdf, --dh).
 
     Symbols: s_i, c_i = sin q_i, cos q_i; qd_i, qdd_i = joint rate and acceleration;
@@ -87,7 +94,7 @@ def command(dof, form, latex, show_program, control_law, urdf, dh_file, base, ti
         if form != "tree":
             raise InvalidInputError(f"form {form!r} is the paper's planar arm only; a chain derives 'tree'")
         dof = choice.chain.dof
-        if dof > MAX_INLINE_CHAIN and not show_program:
+        if dof > MAX_INLINE_CHAIN and not (show_program or show_key):
             raise InvalidInputError(f"inlined chain torques are printed up to N = {MAX_INLINE_CHAIN}; this chain "
                                     f"has {dof} joints: use --program")
         d = derive_chain(choice.chain, control_law=control_law, **choice.analysis_options)
@@ -97,13 +104,24 @@ def command(dof, form, latex, show_program, control_law, urdf, dh_file, base, ti
         notes = list(choice.chain.notes)
     else:
         dof = DEFAULT_DOF if dof is None else dof
-        if dof > MAX_INLINE_DOF and not show_program:
+        if dof > MAX_INLINE_DOF and not (show_program or show_key):
             raise InvalidInputError(
                 f"inlined torques are printed up to N = {MAX_INLINE_DOF} (they grow exponentially); use --program"
             )
         program = form_program(dof, form, control_law)
         header = f"{dof}R"
         notes = [FORM_NOTES[form]] if form in FORM_NOTES else []
+        key = SYMBOL_KEY
+    if show_key:
+        if latex or show_program:
+            raise click.UsageError("--key prints the names and meanings only: without --latex or --program")
+        rows = [{"name": q.name, "link": q.link, "description": q.description} for q in program.quantities]
+        rows += [{"name": f"tau_{i}", "link": i, "description": f"torque at joint {i}, N m"}
+                 for i in range(1, len(program.outputs) + 1)]
+        document = {"dof": dof, "form": form, "control_law": control_law, "symbols": key, "rows": rows}
+        emit(pd.DataFrame(rows, columns=["name", "link", "description"]), document, fmt, output, {"symbols": key},
+             notes, f"opcount derive --key: {header}, form '{form}'")
+        return
     rows = []
     if show_program:
         for qty in program.quantities:

@@ -380,17 +380,19 @@ def _u_matrix(b: _Builder, i: int, w, dw) -> list[list[sp.Expr]]:
     sq = {}
     for r in range(3):
         for c in range(r, 3):
-            sq[r, c] = b.add(f"w{i}{_AXES[r]}{_AXES[c]}", w[r] * w[c], i, f"w{i}{_AXES[r]} w{i}{_AXES[c]}")
+            sq[r, c] = b.add(f"w{i}{_AXES[r]}{_AXES[c]}", w[r] * w[c], i,
+                             f"product w{i}{_AXES[r]} * w{i}{_AXES[c]} (for U{i})")
     U = [[None] * 3 for _ in range(3)]
     for r in range(3):
         o1, o2 = (r + 1) % 3, (r + 2) % 3
-        U[r][r] = b.add(f"U{i}{_AXES[r]}{_AXES[r]}", -(sq[o1, o1] + sq[o2, o2]), i, f"U of link {i}, diagonal")
+        U[r][r] = b.add(f"U{i}{_AXES[r]}{_AXES[r]}", -(sq[o1, o1] + sq[o2, o2]), i,
+                        f"U{i} = [dw]x + [w]x[w]x of link {i}, diagonal")
     skew = [[0, -dw[2], dw[1]], [dw[2], 0, -dw[0]], [-dw[1], dw[0], 0]]
     for r in range(3):
         for c in range(3):
             if r != c:
                 U[r][c] = b.add(f"U{i}{_AXES[r]}{_AXES[c]}", sq[min(r, c), max(r, c)] + skew[r][c], i,
-                                f"U of link {i}, entry {_AXES[r]}{_AXES[c]}")
+                                f"U{i} = [dw]x + [w]x[w]x of link {i}, entry {_AXES[r]}{_AXES[c]}")
     return U
 
 
