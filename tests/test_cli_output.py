@@ -123,15 +123,16 @@ def test_narrow_terminal_drops_columns_and_all_restores_them():
 
 
 def test_a_chain_table_fits_a_70_column_terminal():
-    # The UR5's table has a sign column the planar arm's lacks: at 70 columns it drops the derived
-    # add/mult cost columns instead of printing lines the terminal would break inside numbers.
+    # The UR5's table has a sign column the planar arm's lacks: at 70 columns it drops a derived
+    # cost column (the rightmost of those analyze may leave out: mult cost; add cost still fits)
+    # instead of printing lines the terminal would break inside numbers.
     from test_spatial import URDFS
 
     path, _, tip = URDFS["ur5"]
     text = _in_terminal(["analyze", "--urdf", str(path), "--tip", tip], 70)
     table = [line for line in text.splitlines() if line.startswith(("┏", "┃", "┡", "│", "└"))]
     assert table and max(len(line) for line in table) <= 70, text
-    assert "sign" in text and "C_T" in text and "add cost" not in text
+    assert "sign" in text and "C_T" in text and "mult cost" not in text
     assert "479770" in text  # joint 1's tree cost, whole
 
 
@@ -150,15 +151,20 @@ def test_markdown_right_aligns_numbers_and_names_units():
 def test_csv_headers_carry_units():
     res = _run(["simulate", "--dof", "2", "--duration", "0.2", "-c", "pid", "--format", "csv"])
     header = next(line for line in res.stdout.splitlines() if not line.startswith("#"))
-    assert "ts_ms [ms]" in header and "rms_error [rad]" in header and "cost [cost units]" in header
+    # a name that ends in its unit does not name it twice (ts_ms, not ts_ms [ms])
+    assert "ts_ms," in header and "[ms]" not in header
+    assert "rms_error [rad]" in header and "cost [cost units]" in header
 
 
 def test_one_format_per_column():
     assert format_column([12123, 53224.0, 224520.3]) == ["12123", "53224", "224520"]  # not 1.212e+04 beside 53224
     assert format_column([0.6556, 1.967]) == ["0.656", "1.967"]
     assert format_column([900, 163, None]) == ["900", "163", "-"]
-    out = format_column([1e-14, 0.25])
-    assert all("e" in x for x in out)
+    # never scientific notation: fixed point, at most 6 places (JSON and CSV keep every digit)
+    assert format_column([1e-14, 0.25]) == ["0.000000", "0.250000"]
+    # a quantity's own precision: eta_d always 4 places, whole counts as integers
+    assert format_column([0.5, 0.2791], 4, whole=False) == ["0.5000", "0.2791"]
+    assert format_column([3.0, 12.0], 1) == ["3", "12"]
 
 
 @pytest.mark.skipif(shutil.which("pdflatex") is None, reason="pdflatex not installed")

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import difflib
 import errno
 import os
 import signal
@@ -11,7 +12,7 @@ from importlib import import_module
 import click
 
 from ..atomic import OutputSet, hold_signals_to_exit
-from ..errors import OpcountError
+from ..errors import OpcountError, shown
 from ..escaping import terminal_text
 from ..interrupts import install_handlers, interrupted
 
@@ -46,6 +47,9 @@ class _OneLineErrors(click.Group):
                 interrupted()
             click.echo("opcount: aborted", err=True)
             sys.exit(1)
+        except click.exceptions.NoArgsIsHelpError as exc:  # bare `opcount`: the help, as asked
+            click.echo(exc.ctx.get_help())
+            sys.exit(0)
         except click.ClickException as exc:
             click.echo(f"opcount: error: {terminal_text(exc.format_message())}", err=True)
             sys.exit(2)
@@ -101,8 +105,9 @@ COMMANDS = {
     "analyze": "Count additions and multiplications per joint controller (the paper's Table 1).",
     "base-parameters": "Print a chain's base inertial parameters (regrouped, checked against the numeric rank).",
     "compare": "Compare every form: per-joint costs, max joint cost, centralized costs, eta_d, speed-up.",
-    "derive": "Print the joint torques tau_i of the planar N-R arm.",
+    "derive": "Print the joint torques tau_i of the planar N-R arm or a serial arm (--urdf, --dh).",
     "fit": "Fit cost models on --dof, judge them on --holdout (Eq. 3 done honestly).",
+    "messages": "List every message of one control cycle: link, direction, sweep, scalars and what they carry.",
     "generate": "Write C99 controllers: joint_<i>.c per joint (Eq. 4), central.c, messages, header, Makefile.",
     "run": "Run a scheme's controllers as one OS process per joint over ZeroMQ, and measure it against the model.",
     "report": "Reproduce the paper in one document: its printed numbers beside opcount's and the physics.",
@@ -122,13 +127,22 @@ class _LazyGroup(_OneLineErrors):
             return None
         return import_module(f"{__name__}.{name.replace('-', '_')}").command
 
+    def resolve_command(self, ctx, args):
+        name = args[0] if args else ""
+        if name and name not in COMMANDS and not name.startswith("-"):
+            close = difflib.get_close_matches(name, list(COMMANDS), n=1, cutoff=0.6)
+            hint = f"did you mean '{close[0]}'? " if close else ""
+            raise click.UsageError(f"no command {shown(name)}; {hint}commands: {', '.join(COMMANDS)} "
+                                   "(opcount --help)", ctx)
+        return super().resolve_command(ctx, args)
+
     def format_commands(self, ctx, formatter):
         with formatter.section("Commands"):
             formatter.write_dl(list(COMMANDS.items()))
 
 
 @click.group(cls=_LazyGroup, context_settings={"help_option_names": ["-h", "--help"]})
-@click.version_option(package_name="opcount")
+@click.version_option(None, "-V", "--version", package_name="opcount")
 def cli() -> None:
     """Operation counts of model-based controllers: the paper's planar N-R arm, or any serial arm (URDF, DH)."""
 

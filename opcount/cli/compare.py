@@ -8,6 +8,7 @@ from ..analysis.analyze import check_cost_weight
 from ..analysis.comparison import compare_forms
 from ..arguments import number_from_text
 from ..counting.forms import FORMS
+from ..distributed.timing import DEFAULT_TIME_PER_UNIT  # one cost unit per µs, as simulate (re-exported)
 from ..errors import InvalidInputError
 from ..export import check_distinct_outputs
 from ..plots.figure import check_plot_path
@@ -16,10 +17,6 @@ from .options import DEFAULT_DOF, checked, cost_options, dof_option, output_opti
 from .render import emit, note, track
 
 __all__ = ["command", "DEFAULT_TIME_PER_UNIT"]
-
-#: Seconds per cost unit unless given: one cost unit per microsecond (the processor assumption
-#: every command shares; `opcount simulate` uses the same figure).
-DEFAULT_TIME_PER_UNIT = 1e-6
 
 
 @click.command("compare")

@@ -45,6 +45,7 @@ import pandas as pd
 
 from ..analysis.analyze import check_cost_weight
 from ..arguments import flag, items, naming, optional_callable
+from ..distributed.timing import DEFAULT_TIME_PER_UNIT  # s per cost unit, as TimingModel() and compare
 from ..errors import InvalidInputError, shown
 from ..model.arm import PlanarArm
 from ..model.chain import Chain
@@ -90,7 +91,6 @@ __all__ = [
 ]
 
 DEFAULT_KP = 100.0  # 1/s^2: w = 10 rad/s
-DEFAULT_TIME_PER_UNIT = 1e-6  # s per cost unit (one addition)
 DEFAULT_PLANT_STEP = 1e-4  # s
 DEFAULT_INITIAL_ERROR = 0.0  # rad
 DEFAULT_DURATION = 10.0  # s
