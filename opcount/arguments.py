@@ -175,8 +175,8 @@ def finite_result(what: str, values, cause: str):
     `cause` names the arguments that can make it so."""
     arr = np.asarray(values, dtype=float)
     if not np.isfinite(arr).all():
-        raise InvalidInputError(f"{what} would overflow a float (|x| > 1.8e308) for these arguments: {cause} too "
-                                f"large; use smaller values or units")
+        raise InvalidInputError(f"{what} cannot be represented: the result overflows a float (|x| > 1.8e308) "
+                                f"for these arguments ({cause} too large); use smaller values or units")
     return values
 
 

@@ -81,13 +81,15 @@ def inverse_dynamics(arm, q, qd, qdd, form: str = "tree", gravity: float | None 
             raise InvalidInputError("for a Chain, inverse_dynamics takes no gravity override and no paper form, "
                                     f"got form={shown(form)}, gravity={shown(gravity)}")
         return chain_inverse_dynamics(arm, q, qd, qdd)
+    g = arm.gravity if gravity is None else real("gravity", gravity)
+    return finite_result("the torques", _torques(arm, q, qd, qdd, form, g), "masses, lengths, gravity, qd or qdd")
+
+
+def _torques(arm: PlanarArm, q, qd, qdd, form: str, g: float) -> np.ndarray:
+    # the evaluation alone: each caller checks the result is finite and words what overflowed
     n = arm.dof
     f = compile_program(form_program(n, form))
-    g = arm.gravity if gravity is None else real("gravity", gravity)
-    tau = np.array(
-        f(_vec("q", q, n), _vec("qd", qd, n), _vec("qdd", qdd, n), list(arm.masses), list(arm.lengths), g)
-    )
-    return finite_result("the torques", tau, "masses, lengths, gravity, qd or qdd")
+    return np.array(f(_vec("q", q, n), _vec("qd", qd, n), _vec("qdd", qdd, n), list(arm.masses), list(arm.lengths), g))
 
 
 def control_torques(arm, q, qd, q_des, qd_des, qdd_des, kp, kv, form: str = "tree") -> np.ndarray:
@@ -104,7 +106,8 @@ def mass_matrix(arm, q) -> np.ndarray:
     """M(q), column j = inverse dynamics with unit acceleration j, no velocity, no gravity."""
     n = instance("arm", arm, PlanarArm).dof
     zeros = np.zeros(n)
-    return np.column_stack([inverse_dynamics(arm, q, zeros, np.eye(n)[j], gravity=0.0) for j in range(n)])
+    M = np.column_stack([_torques(arm, q, zeros, np.eye(n)[j], "tree", 0.0) for j in range(n)])
+    return finite_result("the mass matrix", M, "masses or lengths")
 
 
 def bias_torques(arm, q, qd) -> np.ndarray:
