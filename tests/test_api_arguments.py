@@ -154,6 +154,8 @@ CASES = [
     *(P("k", lambda v=v: OpCount(1) * v, id=f"OpCount-mul-{v!r}") for v in ("a", 1.5, -1)),
     P("add_cost", lambda: OpCount(1).cost(add_cost="1"), id="OpCount-cost-add_cost"),
     P("mul_cost", lambda: OpCount(1).cost(mul_cost=None), id="OpCount-cost-mul_cost"),
+    *(P("add_cost", lambda v=v: OpCount(1).cost(add_cost=v), id=f"OpCount-cost-add_cost-{v!r}")
+      for v in (NAN, -1, INF)),
     P("label", lambda: ControllerCount(None, OpCount(1), 0), id="ControllerCount-label"),
     P("ops", lambda: ControllerCount("1", None, 0), id="ControllerCount-ops"),
     P("trig", lambda: ControllerCount("1", OpCount(1), "x"), id="ControllerCount-trig"),

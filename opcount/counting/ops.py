@@ -18,6 +18,7 @@ operand occurrences of count(operand)), never by expanding the tree.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from fractions import Fraction
@@ -75,7 +76,8 @@ class OpCount:
 
     def cost(self, add_cost: Real = 1, mul_cost: Real = 4) -> Real:
         """Weighted cost; a division is priced as a multiplication (weights as `analyze` takes them)."""
-        if type(add_cost) not in (int, float) or type(mul_cost) not in (int, float):  # the usual ones pass
+        if not (type(add_cost) in (int, float) and type(mul_cost) in (int, float)
+                and 0 <= add_cost < math.inf and 0 <= mul_cost < math.inf):  # the usual weights pass at once
             add_cost = _weight("add_cost", add_cost)
             mul_cost = _weight("mul_cost", mul_cost)
         return weighted_cost(self.adds, add_cost) + weighted_cost(self.mults + self.divs, mul_cost)
@@ -91,9 +93,9 @@ def weighted_cost(count: int, weight: Real) -> Real:
 
 
 def _weight(name: str, value) -> Real:
-    # Exact weights (int, Fraction) stay exact; anything that is not a real number is refused.
-    if isinstance(value, bool) or not isinstance(value, Real):
-        raise InvalidInputError(f"{name} must be a number, got {shown(value)}")
+    # Exact weights (int, Fraction) stay exact; anything but a finite real number >= 0 is refused.
+    if isinstance(value, bool) or not isinstance(value, Real) or not 0 <= value < math.inf:
+        raise InvalidInputError(f"{name} must be a finite number >= 0, got {shown(value)}")
     return value
 
 

@@ -106,7 +106,7 @@ def compare_timing(arm: int | Workload | Chain, model: TimingModel | None = None
     balance, progress = flag("balance", balance), optional_callable("progress", progress)
     exact = None if exact is None else flag("exact", exact)
     time_limit = real("time_limit", time_limit, positive=True)
-    forms = work.forms if forms is None else items("forms", forms)
+    forms = work.forms if forms is None else (forms,) if isinstance(forms, str) else items("forms", forms)
     if not forms:
         raise InvalidInputError("no forms to compare")
     for f in forms:
