@@ -18,6 +18,7 @@ import numpy as np
 from matplotlib.lines import Line2D
 
 from ..arguments import instance, real, whole
+from ..errors import InvalidInputError, shown
 from .figure import (
     MAX_POINTS,
     PLOT_FORMATS,
@@ -136,9 +137,9 @@ def sweep_figure(sweep):
     and against the time per cost unit, i.e. the processor's speed (right): the same law lies on
     one curve against T_d, and a cheaper controller sits lower against the time per unit.
     Diverged runs are marked with an x at the top edge. One legend, right of both panels."""
-    from ..simulation.simulate import SweepResult
-
-    instance("sweep", sweep, SweepResult, "from opcount.simulation.simulate.sweep_time_per_unit")
+    if not callable(getattr(sweep, "to_pandas", None)):  # duck-typed: the frame is what is drawn
+        raise InvalidInputError(f"sweep must be a SweepResult (from opcount.simulation.simulate."
+                                f"sweep_time_per_unit), got {type(sweep).__name__} {shown(sweep)}")
     frame = sweep.to_pandas()
     fig = _figure(12.0, 4.4)
     ok = frame[frame["rms_error"] != "diverged"]
