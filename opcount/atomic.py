@@ -330,7 +330,7 @@ class OutputSet:
         """Stage `data` for `path` (checked with `paths.check_writable`); returns the target.
         An existing target keeps its permission bits; a new one gets 0644."""
         given = path
-        target = Path(os.path.abspath(check_writable(path)))
+        target = check_writable(path)
         folder = os.path.realpath(target.parent)
         if folder not in self._tidied:  # not waiting: the commit tidies again, under the lock
             remove_leftovers(folder, wait=False)
@@ -370,7 +370,8 @@ class OutputSet:
             self.discard()
 
     def _commit(self, folders: list[str]) -> None:
-        entries = [[str(target), tmp, _identity(target), _identity(tmp)] for target, tmp in self._staged.items()]
+        entries = [[os.path.abspath(target), os.path.abspath(tmp), _identity(target), _identity(tmp)]
+                   for target, tmp in self._staged.items()]
         records = [str(Path(f) / scratch_name("rec")) for f in folders]
         record = {"kind": "commit", "records": records, "entries": entries}
         try:
@@ -383,14 +384,14 @@ class OutputSet:
                 _unlink(path)
             raise InvalidInputError(f"cannot write into {exc.filename or folders[0]}: {exc.strerror or exc}") from None
         _step("commit:recorded")
-        for target, tmp, *_ in entries:
+        for key, (target, tmp, *_) in zip(list(self._staged), entries):
             try:
                 os.replace(tmp, target)
             except OSError as exc:
                 for path in records:  # the rest is discarded: nothing for a later run to finish
                     _unlink(path)
                 raise InvalidInputError(f"cannot write {target}: {exc.strerror or exc}") from None
-            del self._staged[Path(target)]
+            del self._staged[key]
             _step("commit:renamed")
         for path in [*records[1:], records[0]]:
             _unlink(path)
