@@ -24,7 +24,7 @@ import re
 import unicodedata
 
 __all__ = ["Escaped", "visible", "c_identifier", "c_comment", "c_string", "build_comment", "latex_text",
-           "markdown_text", "markdown_code", "csv_cell", "terminal_text", "C_KEYWORDS"]
+           "markdown_text", "markdown_code", "csv_cell", "terminal_text", "looks_numeric", "C_KEYWORDS"]
 
 
 class Escaped(str):
@@ -169,12 +169,13 @@ def csv_cell(value):
     read it as a formula (``= + - @``, tab, carriage return); numbers pass unchanged."""
     if not isinstance(value, str):
         return value
-    if value.startswith(_FORMULA_START) and not _numeric(value):
+    if value.startswith(_FORMULA_START) and not looks_numeric(value):
         return "'" + visible(value)
     return visible(value)
 
 
-def _numeric(text: str) -> bool:
+def looks_numeric(text: str) -> bool:
+    """Whether a cell's text is a number (or the dash that stands for none)."""
     try:
         float(text)
     except ValueError:

@@ -19,7 +19,7 @@ from pathlib import Path
 from .atomic import OutputSet, current_outputs
 from .columns import COST, column, csv_header, scaled_quantity, table_scale, time_scale, to_base
 from .errors import InvalidInputError
-from .escaping import csv_cell, latex_text, markdown_text, visible
+from .escaping import csv_cell, latex_text, looks_numeric, markdown_text, visible
 from .paths import check_writable, probe_folder
 from .table import Table, as_table
 
@@ -254,20 +254,12 @@ def to_markdown(frame, summary: Mapping | None = None, notes=()) -> str:
     if summary:
         keys, values = map(list, zip(*summary_items(summary, scales)))
         text += "\n" + _markdown_table(["quantity", "value"], [keys, values],
-                                        [False, all(_looks_numeric(v) for v in values)])
+                                        [False, all(looks_numeric(v) for v in values)])
     if lines := legend(cols, _quantities(frame)) + summary_legend(summary):
         text += "\n" + "".join(f"- {markdown_text(line)}\n" for line in lines)
     for note in notes:
         text += f"\n> note: {markdown_text(note)}\n"
     return text
-
-
-def _looks_numeric(text: str) -> bool:
-    try:
-        float(text)
-    except ValueError:
-        return text == "-"
-    return True
 
 
 def _markdown_table(headers, columns, numeric) -> str:
@@ -284,7 +276,7 @@ def _markdown_table(headers, columns, numeric) -> str:
 def _latex_cell(text: str, numeric: bool, raw: bool) -> str:
     if raw:
         return f"${text}$"
-    if numeric and "e" in text and _looks_numeric(text):
+    if numeric and "e" in text and looks_numeric(text):
         mant, exp = text.split("e")
         return f"${mant}\\times 10^{{{int(exp)}}}$"
     return latex_text(text)
