@@ -291,15 +291,15 @@ def test_dh_toml_missing_file(tmp_path):
     assert "not found" in one_line(exc)
 
 
-def test_urdf_loading_leaves_trimesh_importable_for_real():
-    # yourdfpy is imported over a bare trimesh package (opcount.model.urdf._yourdfpy); the real
-    # package must still import afterwards, in the same process.
+def test_urdf_loading_needs_no_mesh_library():
+    # opcount.model.urdfxml reads links, joints and inertials itself: reading the Panda (meshes
+    # named in its visuals) imports no URDF or mesh package.
     import subprocess
     import sys
 
-    code = ("from opcount.model.urdf import _yourdfpy\nimport sys\n_yourdfpy()\n"
-            "assert not any(m.split('.')[0] == 'trimesh' for m in sys.modules)\n"
-            "import trimesh\nassert hasattr(trimesh, 'Trimesh') and hasattr(trimesh.Trimesh, 'vertices')\n")
+    code = (f"from opcount.model.urdf import chain_from_urdf\nimport sys\n"
+            f"chain_from_urdf({str(PANDA)!r}, tip='panda_hand')\n"
+            "assert not {m.split('.')[0] for m in sys.modules} & {'yourdfpy', 'trimesh', 'urdf_parser_py'}\n")
     subprocess.run([sys.executable, "-c", code], check=True)
 
 

@@ -1,4 +1,4 @@
-"""Chains from URDF files (parsed with yourdfpy, meshes never touched).
+"""Chains from URDF files (read by `opcount.model.urdfxml`: links, joints, inertials; no meshes).
 
 The chain runs from `base` (default: the root link) to `tip` (default: the only
 leaf below the base). Along it:
@@ -18,12 +18,8 @@ leaf below the base). Along it:
 
 from __future__ import annotations
 
-import importlib
-import importlib.util
 import math
 import os
-import sys
-import types
 from pathlib import Path
 
 import numpy as np
@@ -31,6 +27,7 @@ from lxml import etree
 
 from ..errors import InvalidInputError, shown
 from .chain import STANDARD_GRAVITY_VECTOR, Chain, Joint
+from .urdfxml import Robot, robot_from_xml
 
 __all__ = ["chain_from_urdf"]
 
@@ -38,46 +35,7 @@ _MOVING = {"revolute": "R", "continuous": "R", "prismatic": "P"}
 _MAX_BYTES = 16 << 20
 
 
-def _yourdfpy():
-    """yourdfpy, imported without running trimesh's package import (1.5 s of a 7-DOF analysis).
-
-    yourdfpy's element parser needs only ``trimesh.transformations`` (plain numpy); the rest of
-    trimesh serves meshes and scenes, which opcount never builds. So while yourdfpy is imported,
-    ``trimesh`` is a bare package over the real files whose capitalised names (used in yourdfpy's
-    annotations) are placeholders; afterwards every ``trimesh`` entry is taken out of
-    ``sys.modules`` again, so a later ``import trimesh`` anywhere gets the real package.
-    """
-    if "yourdfpy" in sys.modules or "trimesh" in sys.modules:
-        import yourdfpy
-
-        return yourdfpy
-    spec = importlib.util.find_spec("trimesh")
-    if spec is None or not spec.submodule_search_locations:
-        import yourdfpy
-
-        return yourdfpy
-    bare = types.ModuleType("trimesh")
-    bare.__path__ = list(spec.submodule_search_locations)
-
-    def placeholder(name: str):
-        if name[:1].isupper():
-            return type(name, (), {})
-        raise AttributeError(f"module 'trimesh' (bare, for yourdfpy) has no attribute {name!r}")
-
-    bare.__getattr__ = placeholder
-    sys.modules["trimesh"] = bare
-    try:
-        bare.transformations = importlib.import_module("trimesh.transformations")
-        import yourdfpy
-    finally:
-        for name in [m for m in sys.modules if m == "trimesh" or m.startswith("trimesh.")]:
-            del sys.modules[name]
-    return yourdfpy
-
-
-def _read_robot(path: Path):
-    yourdfpy = _yourdfpy()
-
+def _read_robot(path: Path) -> Robot:
     if not path.is_file():
         raise InvalidInputError(f"URDF file not found: {path}")
     if path.stat().st_size > _MAX_BYTES:
@@ -93,10 +51,9 @@ def _read_robot(path: Path):
     if root.tag != "robot":
         raise InvalidInputError(f"URDF file {path}: root element is <{root.tag}>, not <robot>")
     try:
-        # The element parser alone: building a yourdfpy.URDF would resolve mesh files.
-        return yourdfpy.URDF._parse_robot(xml_element=root)
-    except Exception as exc:  # noqa: BLE001 - any parse failure of a user file is one line
-        raise InvalidInputError(f"URDF file {path}: cannot parse: {type(exc).__name__}: {exc}") from None
+        return robot_from_xml(root)
+    except InvalidInputError as exc:
+        raise InvalidInputError(f"URDF file {path}: {exc}") from None
 
 
 def _origin(matrix) -> tuple[np.ndarray, np.ndarray]:
