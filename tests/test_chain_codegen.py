@@ -212,8 +212,8 @@ def test_header_counts_are_the_programs_counts_and_the_c_counts(robot, tmp_path)
     revolute = sum(j.kind == "R" for j in chain.joints)
     seen = set()
     for path in sorted(folder.glob("*.c")):
-        if path.name in ("messages.c", "opcount_trig.c"):  # copies, and the sin/cos batch itself
-            continue
+        if path.name in ("messages.c", "opcount_trig.c", "batch.c"):  # copies, the sin/cos batch itself,
+            continue  # and the vector kernels (tests/test_batch.py counts those)
         headers = header_counts(path.read_text())
         parsed = c_operation_counts(path, tmp_path)
         for fn, c in parsed.items():

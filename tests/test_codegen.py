@@ -410,7 +410,7 @@ def test_cli_writes_files_and_refuses_non_empty_folder(tmp_path):
     out = tmp_path / "arm"
     result = runner.invoke(cli, ["generate", "--dof", "3", "--out", str(out)])
     assert result.exit_code == 0, result.output
-    names = {"opcount_arm.h", "joint_1.c", "joint_2.c", "joint_3.c", "central.c", "messages.h", "messages.c",
+    names = {"opcount_arm.h", "joint_1.c", "joint_2.c", "joint_3.c", "central.c", "batch.c", "messages.h", "messages.c",
              "opcount_trig.h", "opcount_trig.c", "Makefile", "CMakeLists.txt", "README.md"}
     assert {p.name for p in out.iterdir()} == names
     assert sorted(p.name for p in tmp_path.iterdir()) == ["arm"]  # no temporary left behind

@@ -79,8 +79,9 @@ STRICT_FLAGS = ("-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-pedantic")
 
 _HEADERS = ("opcount_arm.h", "messages.h")
 
-#: What `load_generated` can build: everything, the central controller, the joint controllers.
-PARTS = ("all", "central", "joints")
+#: What `load_generated` can build: everything, the central controller, the joint controllers, the
+#: central controller with its batch forms (batch.c).
+PARTS = ("all", "central", "joints", "batch")
 TRIG_SOURCE = "opcount_trig.c"
 
 
@@ -406,14 +407,17 @@ def load_folder(folder: str | Path, cc=None, extra: Sequence[str] = ()):
 
 def part_sources(code, part: str = "all") -> list[str] | None:
     """The files of `code` (a `codegen.GeneratedCode` of the joints layout) one part needs:
-    ``"all"`` (None: every file), ``"central"`` (opc_central_control, opc_inverse_dynamics) or
-    ``"joints"`` (every opc_joint_<i>_control); the neighbour messages are in ``"all"`` only."""
+    ``"all"`` (None: every file), ``"central"`` (opc_central_control, opc_inverse_dynamics),
+    ``"joints"`` (every opc_joint_<i>_control) or ``"batch"`` (central and its batch forms,
+    opc_*_batch); the neighbour messages are in ``"all"`` only."""
     if part not in PARTS:
         raise InvalidInputError(f"unknown part {part!r}; choose from {', '.join(PARTS)}")
     if part == "all":
         return None
     if part == "central":
         return ["central.c", TRIG_SOURCE]
+    if part == "batch":
+        return ["central.c", "batch.c", TRIG_SOURCE]
     return sorted((n for n in code.files if n.startswith("joint_") and n.endswith(".c")),
                   key=lambda n: int(n[6:-2])) + [TRIG_SOURCE]
 

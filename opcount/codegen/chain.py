@@ -33,6 +33,7 @@ from ..dynamics.spatial import derive_chain
 from ..errors import InvalidInputError
 from ..model.chain import Chain
 from ..version import __version__
+from .batch import WIDTH, batch_kernel
 from .modelnotes import chain_header_lines
 from .perjoint import (
     MARKER,
@@ -155,6 +156,8 @@ def generate_chain(
         ],
     }
     counts += [c_count, i_count, m_count, b_count]
+    batch = {"control": batch_kernel(c_emit, c_body, ctl.program.outputs),
+             "inverse": batch_kernel(i_emit, i_body, inv.program.outputs)}
     kinds = "".join(j.kind for j in chain.joints)
     title = f"the {n}-joint chain {chain.name} ({kinds})"
     notes = [f"model: {note}" for note in chain.notes]
@@ -184,6 +187,8 @@ def generate_chain(
         "friction_terms": any(j.viscous or j.coulomb for j in chain.joints),
         "frame_note": "q_i about (along) joint i's axis in its joint frame, as in the model file; "
                       "gravity as the file's base frame",
+        "batch": batch,
+        "width": WIDTH,
     }
     return GeneratedCode(n, form, None, add_cost, mul_cost, render_files(context, joints), tuple(counts),
                          tuple(notes), baked=numeric_inertia)

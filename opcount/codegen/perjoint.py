@@ -66,6 +66,7 @@ from ..errors import InvalidInputError
 from ..export import probe_folder
 from ..model.arm import PlanarArm, check_dof
 from ..version import __version__
+from .batch import WIDTH, batch_kernel
 from .printer import ArmCPrinter
 from .templating import template_environment
 from .trig import TRIG_FILES, trig_lines
@@ -113,6 +114,7 @@ TEMPLATES = (
     ("messages.h.j2", "messages.h"),
     ("messages.c.j2", "messages.c"),
     ("central.c.j2", "central.c"),
+    ("batch.c.j2", "batch.c"),
     *TRIG_FILES,
     ("Makefile.j2", "Makefile"),
     ("README.md.j2", "README.md"),
@@ -345,8 +347,11 @@ class _Emitter:
     def line(self, qty: Quantity) -> dict:
         key = (qty.symbol, qty.expr)
         if key not in self._memo:
+            value = self.printer.doprint(qty.expr)
             self._memo[key] = {
-                "code": self.printer.statement(qty.name, qty.expr),
+                "code": f"const double {qty.name} = {value};",
+                "name": qty.name,
+                "value": value,  # batch kernels declare the same value as a vector (opcount.codegen.batch)
                 "comment": qty.description,
                 "link": qty.link,
             }
@@ -374,6 +379,8 @@ class _Emitter:
             "ops": dag_count(quantities),
             "control": dag_count(q for q in quantities if _is_control(q)),
             "ntrig": len(used),
+            "quantities": quantities,
+            "leaves": leaves,
         }
 
 
@@ -520,6 +527,8 @@ def generate(
         "extra": [],
     }
     counts += [central["control"]["count"], central["inverse"]["count"]]
+    batch = {"control": batch_kernel(central_emit, central_body, central_prog.outputs),
+             "inverse": batch_kernel(id_emit, id_body, id_prog.outputs)}
 
     notes = []
     if form in FORM_NOTES:
@@ -549,6 +558,8 @@ def generate(
         "model_lines": (),
         "friction_terms": False,
         "param_fields": PLANAR_PARAM_FIELDS,
+        "batch": batch,
+        "width": WIDTH,
     }
     return GeneratedCode(dof, form, baked, add_cost, mul_cost, render_files(context, joints), tuple(counts),
                          tuple(notes))
