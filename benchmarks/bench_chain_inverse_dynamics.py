@@ -8,6 +8,9 @@ One native process times, for each robot and interleaved round by round:
   opc -O2        `opc_inverse_dynamics` of `opcount generate --urdf` (symbolic inertia, read from
                  opc_arm_params at run time), compiled as shipped: -std=c99 -O2
   opc -O3 native the same source at -O3 -march=native
+  opc batch -O2  `opc_inverse_dynamics_batch` of the same folder (batch.c, -O2 as shipped) over all
+                 1024 states in one call, ns per state (4 states per AVX2 vector where the
+                 processor has AVX2, else a loop of single calls: the width is printed)
   pinocchio      Pinocchio's C++ rnea (libpinocchio_default of the `pin` wheel, as
                  bench_inverse_dynamics.py), on a model built joint by joint from the same chain
   casadi -O2     CasADi's C (CodeGenerator) of a spatial RNEA written here in SX over the same chain,
@@ -19,7 +22,8 @@ One native process times, for each robot and interleaved round by round:
 
 Each is a call into its own translation unit, walking the same 1024 random states; a loop
 lasts about --seconds; --reps rounds. Printed: median [min, max] ns per call, and the ratios
-pinocchio/opc and casadi/opc per round (median [min, max]). Before timing, every implementation
+pinocchio/opc and casadi/opc per round (median [min, max]), and the batch's throughput per state
+against the single call (opc -O2 / opc batch) and against Pinocchio. Before timing, every implementation
 is checked against Pinocchio to 1e-9 relative. Operation counts: opcount's header counts,
 CasADi's SX instructions by kind (Pinocchio's are not countable here).
 
@@ -55,7 +59,10 @@ URDFS = {
     "iiwa": (TESTS / "data" / "iiwa14.urdf", None, None),
 }
 STATES = 1024
-TAGS = ("opc_O2", "opc_O3native", "pinocchio", "casadi_O2", "trig_sep", "trig_sincos", "trig_batch")
+TAGS = ("opc_O2", "opc_O3native", "opc_batch_O2", "pinocchio", "casadi_O2", "trig_sep", "trig_sincos",
+        "trig_batch")
+RENAMED = ("opc_inverse_dynamics", "opc_central_control", "opc_mass_matrix", "opc_bias", "opc_inverse_dynamics_batch",
+           "opc_central_control_batch", "opc_batch_width")
 
 # pin_make of the Pinocchio part (harness.PIN_HEAD before it, harness.PIN_EVAL_TIME after).
 PIN_MAKE = r"""
@@ -141,6 +148,47 @@ double {name}_time(const double *params, int states, const double *Q, const doub
     clock_gettime(CLOCK_MONOTONIC, &t1);
     *sink += acc;
     return ((t1.tv_sec - t0.tv_sec) * 1e9 + (t1.tv_nsec - t0.tv_nsec)) / (double)iters;
+}}
+"""
+
+# The batch: eval checks lane 0 of a block of 4 distinct states (main checks states 0..63 of 1024); time
+# runs whole batches over every state, `iters` states in all, and returns ns per state.
+BATCH_LOOP_C = r"""
+#define _POSIX_C_SOURCE 200809L
+#include <string.h>
+#include <time.h>
+#include "opcount_arm.h"
+{prelude}
+
+void {name}_eval(const double *params, const double *q, const double *qd, const double *qdd, double *tau)
+{{
+    double out[4 * {n}];
+    memcpy(&P, params, sizeof P);
+    opc_inverse_dynamics_batch(&P, 4, q, qd, qdd, out);
+    memcpy(tau, out, sizeof(double) * {n});
+}}
+
+int {name}_width(void)
+{{
+    return opc_batch_width();
+}}
+
+double {name}_time(const double *params, int states, const double *Q, const double *V, const double *A,
+                   long iters, double *sink)
+{{
+    static double tau[1024 * {n}];
+    double acc = 0;
+    struct timespec t0, t1;
+    long rounds = iters / states > 0 ? iters / states : 1, r;
+    memcpy(&P, params, sizeof P);
+    clock_gettime(CLOCK_MONOTONIC, &t0);
+    for (r = 0; r < rounds; ++r) {{
+        opc_inverse_dynamics_batch(&P, states, Q, V, A, tau);
+        acc += tau[r % (states * {n})];
+    }}
+    clock_gettime(CLOCK_MONOTONIC, &t1);
+    *sink += acc;
+    return ((t1.tv_sec - t0.tv_sec) * 1e9 + (t1.tv_nsec - t0.tv_nsec)) / (double)(rounds * states);
 }}
 """
 
@@ -273,11 +321,20 @@ def build(robots, work: Path):
         # opcount at two optimisation levels, functions renamed per build so one process holds all.
         for tag, opt in (("opc_O2", ["-O2"]), ("opc_O3native", ["-O3", "-march=native"])):
             name = f"{robot}_{tag}"
-            ren = [f"-D{f}={name}_{f}" for f in ("opc_inverse_dynamics", "opc_central_control",
-                                                   "opc_mass_matrix", "opc_bias")]
+            ren = [f"-D{f}={name}_{f}" for f in RENAMED]
             obj = work / f"{name}_central.o"
             run([*cc, "-std=c99", *opt, *ren, "-I", str(src), "-c", str(src / "central.c"), "-o", str(obj)])
             objs.append(str(obj))
+            if tag == "opc_O2":  # the batch as shipped, over this build's opc_inverse_dynamics
+                batch = f"{robot}_opc_batch_O2"
+                run([*cc, "-std=c99", *opt, *ren, "-I", str(src), "-c", str(src / "batch.c"),
+                     "-o", str(work / f"{batch}_batch.o")])
+                objs.append(str(work / f"{batch}_batch.o"))
+                loop = work / f"{batch}_loop.c"
+                loop.write_text(BATCH_LOOP_C.format(name=batch, n=n, prelude=(
+                    f"typedef char size_check[sizeof(opc_arm_params) == {8 * len(params)} ? 1 : -1];\n"
+                    "static opc_arm_params P;")))
+                compile_c(loop, ["-std=c99", "-O2", *ren, "-I", str(src)])
             loop = work / f"{name}_loop.c"
             loop.write_text(LOOP_C.format(
                 includes='#include "opcount_arm.h"', name=name, n=n,
@@ -338,6 +395,7 @@ def build(robots, work: Path):
                  + "".join(f"    x[{j}] = q[{k}];\n" for j, k in enumerate(angles))
                  + f"    opc_sincos_n({len(angles)}, x, s, c);\n    tau[0] = s[0] + c[0];"))
         compile_c(loop, ["-std=c99", "-O2", "-I", str(src)])
+        decls.append(f'extern "C" int {robot}_opc_batch_O2_width(void);')
         for tag in TAGS:
             if tag != "pinocchio":
                 decls.append(f'extern "C" void {robot}_{tag}_eval(const double *, const double *, const double *, '
@@ -376,6 +434,7 @@ def robot_block(robot: str, chain, params) -> str:
     return f"""    {{
 {decl}
         Impl impls[] = {{{impls}}};
+        std::printf("width {robot} %d\\n", {robot}_opc_batch_O2_width());
         bench_robot("{robot}", {n}, kind, axis, rot, trans, mass, com, inertia, grav, params, impls,
                     sizeof impls / sizeof impls[0], reps, seconds);
     }}"""
@@ -477,6 +536,8 @@ def main(argv) -> None:
         f = line.split()
         if f[0] == "check":
             print(f"check {f[1]:6} {f[2]:13} max rel. difference to pinocchio rnea {float(f[3]):.1e}")
+        elif f[0] == "width":
+            info[f[1]]["width"] = int(f[2])
         elif f[0] == "time":
             times.setdefault(f[1], {}).setdefault(f[2], []).append(float(f[4]))
     print(f"\nns per call, median [min, max] of {args.reps} rounds; one process, one run")
@@ -494,6 +555,10 @@ def main(argv) -> None:
             share3 = [s / o for s, o in zip(t["trig_batch"], t[base])]
             print(f"  {base:14} pinocchio/opc {ratio(pin_r)}  casadi/opc {ratio(cas_r)}  "
                   f"trig share sin+cos {ratio(share)}  sincos {ratio(share2)}  batch {ratio(share3)}")
+        per_state = [o / b for o, b in zip(t["opc_O2"], t["opc_batch_O2"])]
+        pin_b = [p / b for p, b in zip(t["pinocchio"], t["opc_batch_O2"])]
+        print(f"  opc_batch_O2   {info[robot]['width']} states a vector step; per state: single/batch "
+              f"{ratio(per_state)}  pinocchio/batch {ratio(pin_b)}")
         o, c = info[robot]["opc"], info[robot]["casadi"]
         print(f"  operations: opcount adds {o.ops.adds} mults {o.ops.mults} sin/cos {o.trig}; "
               f"casadi adds {c['adds']} mults {c['mults']} negs {c['negs']} divs {c['divs']} "
