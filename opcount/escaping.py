@@ -101,7 +101,9 @@ def c_comment(text) -> str:
     """`text` for the inside of a C block comment: ASCII only, no newline, ``*/`` and ``/*``
     broken by a space, a backslash shown as ``\\x5c`` (no line splice, however the line is cut)
     and ``??`` as ``?\\x3f`` (no trigraph)."""
-    text = "".join("\\x5c" if ch == "\\" else visible(ch, ascii_only=True) for ch in str(text))
+    text = str(text)
+    if not (text.isascii() and text.isprintable()) or "\\" in text:  # else each character shows as itself
+        text = "".join("\\x5c" if ch == "\\" else visible(ch, ascii_only=True) for ch in text)
     text = _COMMENT_OPEN.sub("/ ", _COMMENT_CLOSE.sub("* ", text))
     return text.replace("??", "?\\x3f")
 

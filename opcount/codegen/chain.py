@@ -106,7 +106,9 @@ def generate_chain(
     cost = lambda ops: ops.cost(add_cost, mul_cost)  # noqa: E731
     refs = _symbolic_counts(chain, symbolic_geometry, snap) if numeric_inertia else None
 
-    emit = _Emitter(ctl.program, "struct", parameters=names)
+    by_struct: dict = {}  # C text of each expression, per input style (`_Emitter` printed=)
+    by_arrays: dict = {}
+    emit = _Emitter(ctl.program, "struct", parameters=names, printed=by_struct)
     joints, counts = [], []
     taus = enumerate(ctl.program.outputs, start=1)
     for i, tau in progress(taus, n) if progress else taus:
@@ -124,13 +126,13 @@ def generate_chain(
                            None if refs is None else refs[label])
         return body, fc
 
-    c_emit = _Emitter(ctl.program, "struct", parameters=names)
+    c_emit = _Emitter(ctl.program, "struct", parameters=names, printed=by_struct)
     c_body, c_count = function(c_emit, ctl.program.outputs, "opc_central_control", "central")
-    i_emit = _Emitter(inv.program, "arrays", parameters=names)
+    i_emit = _Emitter(inv.program, "arrays", parameters=names, printed=by_arrays)
     i_body, i_count = function(i_emit, inv.program.outputs, "opc_inverse_dynamics", "inverse_dynamics")
-    m_emit = _Emitter(mm, "arrays", parameters=names, args=("p", "q"))
+    m_emit = _Emitter(mm, "arrays", parameters=names, args=("p", "q"), printed=by_arrays)
     m_body, m_count = function(m_emit, mm.outputs, "opc_mass_matrix", "mass_matrix")
-    b_emit = _Emitter(bias, "arrays", parameters=names, args=("p", "q", "qd"))
+    b_emit = _Emitter(bias, "arrays", parameters=names, args=("p", "q", "qd"), printed=by_arrays)
     b_body, b_count = function(b_emit, bias.outputs, "opc_bias", "bias")
     m_assigns = []
     for (i, j), out in zip(mass_matrix_outputs(n), mm.outputs):

@@ -315,13 +315,18 @@ class _Emitter:
     """
 
     def __init__(self, program: Program, inputs: str, baked: tuple[Program, PlanarArm] | None = None,
-                 parameters: Mapping[sp.Symbol, str] | None = None, args: Sequence[str] | None = None) -> None:
+                 parameters: Mapping[sp.Symbol, str] | None = None, args: Sequence[str] | None = None,
+                 printed: dict[sp.Expr, str] | None = None) -> None:
         # parameters: a chain's parameter symbols and C names (default: the planar m, l, g);
-        # args: the function's pointer arguments, when not all of the input style's.
+        # args: the function's pointer arguments, when not all of the input style's;
+        # printed: expression -> C text, shared by the emitters of one generation with the same
+        # inputs and parameters (the control law, inverse dynamics, M and bias programs share most
+        # quantities, and SymPy's printing was the largest part of generating a 48-joint chain).
         self.program = program
         self.baked = baked
         self.printer = ArmCPrinter(program.dof, inputs, parameters=parameters)
         self._memo: dict[tuple[sp.Symbol, sp.Expr], dict] = {}
+        self._printed = {} if printed is None else printed
         S = ArmSymbols(program.dof)
         self._trig = [(S.s[k], "sin", k) for k in range(program.dof)] + [
             (S.c[k], "cos", k) for k in range(program.dof)
@@ -347,7 +352,9 @@ class _Emitter:
     def line(self, qty: Quantity) -> dict:
         key = (qty.symbol, qty.expr)
         if key not in self._memo:
-            value = self.printer.doprint(qty.expr)
+            value = self._printed.get(qty.expr)
+            if value is None:
+                value = self._printed[qty.expr] = self.printer.doprint(qty.expr)
             self._memo[key] = {
                 "code": f"const double {qty.name} = {value};",
                 "name": qty.name,
@@ -466,11 +473,13 @@ def generate(
         raise InvalidInputError("bake_params needs the arm's numbers")
     baked = arm if bake_params else None
 
+    printed: dict[str, dict] = {"struct": {}, "arrays": {}}  # C text of each expression, per input style
+
     def emitter(f: str, control_law: bool, inputs: str) -> _Emitter:
         prog = form_program(dof, f, control_law)
         if baked is None:
-            return _Emitter(prog, inputs)
-        return _Emitter(bake_program(prog, baked), inputs, (prog, baked))
+            return _Emitter(prog, inputs, printed=printed[inputs])
+        return _Emitter(bake_program(prog, baked), inputs, (prog, baked), printed=printed[inputs])
 
     emit = emitter(form, True, "struct")
     joints_prog = emit.program
