@@ -35,14 +35,15 @@ from collections.abc import Callable, Iterable
 from ..analysis.analyze import check_cost_weights
 from ..arguments import optional_callable, text
 from ..counting.ops import OpCount, dag_count
-from ..dynamics.chain_functions import bias_program, mass_matrix_outputs
 from ..dynamics.aba import aba_program, torque_inputs
+from ..dynamics.chain_functions import bias_program, mass_matrix_outputs
 from ..dynamics.crba import crba_program
 from ..dynamics.regressor import derive_regressor
 from ..dynamics.spatial import derive_chain
 from ..errors import InvalidInputError, shown
 from ..model.chain import Chain
 from ..version import __version__
+from .batch import WIDTH, batch_kernel
 from .modelnotes import chain_header_lines
 from .perjoint import (
     MARKER,
@@ -118,7 +119,9 @@ def generate_chain(
     cost = lambda ops: ops.cost(add_cost, mul_cost)  # noqa: E731
     refs = _symbolic_counts(chain, symbolic_geometry, snap) if numeric_inertia else None
 
-    emit = _Emitter(ctl.program, "struct", parameters=names)
+    by_struct: dict = {}  # C text of each expression, per input style (`_Emitter` printed=)
+    by_arrays: dict = {}
+    emit = _Emitter(ctl.program, "struct", parameters=names, printed=by_struct)
     joints, counts = [], []
     taus = enumerate(ctl.program.outputs, start=1)
     for i, tau in progress(taus, n) if progress else taus:
@@ -136,13 +139,13 @@ def generate_chain(
                            None if refs is None else refs[label])
         return body, fc
 
-    c_emit = _Emitter(ctl.program, "struct", parameters=names)
+    c_emit = _Emitter(ctl.program, "struct", parameters=names, printed=by_struct)
     c_body, c_count = function(c_emit, ctl.program.outputs, "opc_central_control", "central")
-    i_emit = _Emitter(inv.program, "arrays", parameters=names)
+    i_emit = _Emitter(inv.program, "arrays", parameters=names, printed=by_arrays)
     i_body, i_count = function(i_emit, inv.program.outputs, "opc_inverse_dynamics", "inverse_dynamics")
-    m_emit = _Emitter(mm, "arrays", parameters=names, args=("p", "q"))
+    m_emit = _Emitter(mm, "arrays", parameters=names, args=("p", "q"), printed=by_arrays)
     m_body, m_count = function(m_emit, mm.outputs, "opc_mass_matrix", "mass_matrix")
-    b_emit = _Emitter(bias, "arrays", parameters=names, args=("p", "q", "qd"))
+    b_emit = _Emitter(bias, "arrays", parameters=names, args=("p", "q", "qd"), printed=by_arrays)
     b_body, b_count = function(b_emit, bias.outputs, "opc_bias", "bias")
     y_extra, y_count = _regressor_function(chain, names, function, symbolic_geometry, snap)
     fd_extra, fd_count = _forward_dynamics_function(chain, names, function, opts)
@@ -172,6 +175,8 @@ def generate_chain(
         ],
     }
     counts += [c_count, i_count, m_count, b_count, y_count, fd_count]
+    batch = {"control": batch_kernel(c_emit, c_body, ctl.program.outputs),
+             "inverse": batch_kernel(i_emit, i_body, inv.program.outputs)}
     kinds = "".join(j.kind for j in chain.joints)
     title = f"the {n}-joint chain {chain.name} ({kinds})"
     notes = [f"model: {note}" for note in chain.notes]
@@ -201,6 +206,8 @@ def generate_chain(
         "friction_terms": any(j.viscous or j.coulomb for j in chain.joints),
         "frame_note": "q_i about (along) joint i's axis in its joint frame, as in the model file; "
                       "gravity as the file's base frame",
+        "batch": batch,
+        "width": WIDTH,
     }
     return GeneratedCode(n, form, None, add_cost, mul_cost, render_files(context, joints), tuple(counts),
                          tuple(notes), baked=numeric_inertia)

@@ -67,6 +67,7 @@ from ..errors import InvalidInputError
 from ..export import probe_folder
 from ..model.arm import PlanarArm, check_dof
 from ..version import __version__
+from .batch import WIDTH, batch_kernel
 from .printer import ArmCPrinter
 from .templating import template_environment
 from .trig import TRIG_FILES, trig_lines
@@ -114,6 +115,7 @@ TEMPLATES = (
     ("messages.h.j2", "messages.h"),
     ("messages.c.j2", "messages.c"),
     ("central.c.j2", "central.c"),
+    ("batch.c.j2", "batch.c"),
     *TRIG_FILES,
     ("Makefile.j2", "Makefile"),
     ("README.md.j2", "README.md"),
@@ -314,13 +316,18 @@ class _Emitter:
     """
 
     def __init__(self, program: Program, inputs: str, baked: tuple[Program, PlanarArm] | None = None,
-                 parameters: Mapping[sp.Symbol, str] | None = None, args: Sequence[str] | None = None) -> None:
+                 parameters: Mapping[sp.Symbol, str] | None = None, args: Sequence[str] | None = None,
+                 printed: dict[sp.Expr, str] | None = None) -> None:
         # parameters: a chain's parameter symbols and C names (default: the planar m, l, g);
-        # args: the function's pointer arguments, when not all of the input style's.
+        # args: the function's pointer arguments, when not all of the input style's;
+        # printed: expression -> C text, shared by the emitters of one generation with the same
+        # inputs and parameters (the control law, inverse dynamics, M and bias programs share most
+        # quantities, and SymPy's printing was the largest part of generating a 48-joint chain).
         self.program = program
         self.baked = baked
         self.printer = ArmCPrinter(program.dof, inputs, parameters=parameters)
         self._memo: dict[tuple[sp.Symbol, sp.Expr], dict] = {}
+        self._printed = {} if printed is None else printed
         S = ArmSymbols(program.dof)
         self._trig = [(S.s[k], "sin", k) for k in range(program.dof)] + [
             (S.c[k], "cos", k) for k in range(program.dof)
@@ -346,8 +353,13 @@ class _Emitter:
     def line(self, qty: Quantity) -> dict:
         key = (qty.symbol, qty.expr)
         if key not in self._memo:
+            value = self._printed.get(qty.expr)
+            if value is None:
+                value = self._printed[qty.expr] = self.printer.doprint(qty.expr)
             self._memo[key] = {
-                "code": self.printer.statement(qty.name, qty.expr),
+                "code": f"const double {qty.name} = {value};",
+                "name": qty.name,
+                "value": value,  # batch kernels declare the same value as a vector (opcount.codegen.batch)
                 "comment": qty.description,
                 "link": qty.link,
             }
@@ -375,6 +387,8 @@ class _Emitter:
             "ops": dag_count(quantities),
             "control": dag_count(q for q in quantities if _is_control(q)),
             "ntrig": len(used),
+            "quantities": quantities,
+            "leaves": leaves,
         }
 
 
@@ -464,11 +478,13 @@ def generate(
         raise InvalidInputError("bake_params needs the arm's numbers")
     baked = arm if bake_params else None
 
+    printed: dict[str, dict] = {"struct": {}, "arrays": {}}  # C text of each expression, per input style
+
     def emitter(f: str, control_law: bool, inputs: str) -> _Emitter:
         prog = form_program(dof, f, control_law)
         if baked is None:
-            return _Emitter(prog, inputs)
-        return _Emitter(bake_program(prog, baked), inputs, (prog, baked))
+            return _Emitter(prog, inputs, printed=printed[inputs])
+        return _Emitter(bake_program(prog, baked), inputs, (prog, baked), printed=printed[inputs])
 
     emit = emitter(form, True, "struct")
     joints_prog = emit.program
@@ -525,6 +541,8 @@ def generate(
         "extra": [],
     }
     counts += [central["control"]["count"], central["inverse"]["count"]]
+    batch = {"control": batch_kernel(central_emit, central_body, central_prog.outputs),
+             "inverse": batch_kernel(id_emit, id_body, id_prog.outputs)}
 
     notes = []
     if form in FORM_NOTES:
@@ -554,6 +572,8 @@ def generate(
         "model_lines": (),
         "friction_terms": False,
         "param_fields": PLANAR_PARAM_FIELDS,
+        "batch": batch,
+        "width": WIDTH,
     }
     return GeneratedCode(dof, form, baked, add_cost, mul_cost, render_files(context, joints), tuple(counts),
                          tuple(notes))
