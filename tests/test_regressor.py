@@ -213,3 +213,19 @@ def test_bad_arguments_raise_one_clear_error():
     chain = chain_from_urdf(*URDFS["pendulum"])
     with pytest.raises(InvalidInputError):
         regressor_matrix(chain, [0.0], [0.0, 0.0], [0.0, 0.0])
+
+
+def test_symbolic_geometry_evaluates_to_the_same_regressor():
+    from opcount.model.families import spatial_family
+
+    chain = spatial_family(4)
+    d = derive_regressor(chain, symbolic_geometry=True)
+    assert {"px_2", "g_z"} <= {s.name for s, _ in d.parameters}
+    rng = np.random.default_rng(6)
+    q, qd, qdd = rng.normal(size=(3, 4))
+    close(regressor_matrix(chain, q, qd, qdd, derivation=d), regressor_matrix(chain, q, qd, qdd))
+
+
+def test_the_planar_arm_has_no_regressor_quantity():
+    with pytest.raises(InvalidInputError, match="apply to a Chain"):
+        opcount.analyze(3, quantity="regressor")

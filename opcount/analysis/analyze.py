@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 from numbers import Real
 
@@ -290,9 +291,14 @@ def analyze_chain(chain: Chain, form: str = "central", add_cost: Real = 1, mul_c
     shared = controllers[0] if form == "central" else program_counts(d.program, "central", d.sign_inputs,
                                                                      d.rows)[0]
     info = model_info(chain, numeric_inertia, symbolic_geometry, snap, d.max_snap)
+    symbols = sum(1 for s in d.program.inputs if _is_parameter(s))
+    if parameters == "base":
+        info = dataclasses.replace(info, inertia=f"symbolic base parameters ({symbols})")
+    elif quantity == "regressor":
+        info = dataclasses.replace(info, inertia="none (the regressor's columns are the parameters)")
     what = () if (quantity, parameters) == ("torque", "standard") else (
         f"quantity: {quantity}{' (row i per joint)' if quantity == 'regressor' else ''}, in {parameters} "
-        f"parameters ({sum(1 for s in d.program.inputs if _is_parameter(s))} symbolic inputs)",)
+        f"parameters ({symbols} symbolic inputs)",)
     # The model line leads the notes, so every export (Markdown, CSV, LaTeX, JSON) carries it.
     return AnalysisResult(chain.dof, form, add_cost, mul_cost, controllers, shared, control_law,
                           (f"model: {info.header}", *what, *chain.notes), info)
