@@ -55,7 +55,8 @@ def test_random_chains_with_prismatic_joints_friction_and_armature(seed):
                                               gravity=rng.normal(size=3) * 5), rng, friction=seed % 2 == 1)
     model = pin_from_chain(chain)  # with the armature
     q, qd, tau = rng.normal(size=(3, 5))
-    friction = np.array([j.viscous for j in chain.joints]) * qd + np.array([j.coulomb for j in chain.joints]) * np.sign(qd)
+    viscous, coulomb = (np.array([getattr(j, k) for j in chain.joints]) for k in ("viscous", "coulomb"))
+    friction = viscous * qd + coulomb * np.sign(qd)
     ref = pin.aba(model, model.createData(), q, qd, tau - friction)
     close(forward_dynamics(chain, q, qd, tau), ref)
     close(forward_dynamics(chain, q, qd, tau, symbolic_geometry=True), ref)
@@ -125,7 +126,8 @@ int main(void)
     out = subprocess.run([str(exe)], input=" ".join(repr(float(x)) for x in numbers), capture_output=True, text=True,
                          timeout=60)
     assert out.returncode == 0, out.stderr
-    friction = np.array([j.viscous for j in chain.joints]) * qd + np.array([j.coulomb for j in chain.joints]) * np.sign(qd)
+    viscous, coulomb = (np.array([getattr(j, k) for j in chain.joints]) for k in ("viscous", "coulomb"))
+    friction = viscous * qd + coulomb * np.sign(qd)
     close(np.array([float(x) for x in out.stdout.split()]), pin.aba(model, model.createData(), q, qd, tau - friction))
     expected = dag_count(aba_program(chain, numeric_inertia=baked).quantities)
     head = header_counts((folder / "central.c").read_text())["opc_forward_dynamics"]

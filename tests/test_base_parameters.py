@@ -17,7 +17,6 @@ from test_regressor import pinocchio_order, standard_parameters
 from test_spatial import SLOW, URDFS, dh_rows, pin_from_chain, pin_from_urdf, random_body, with_random_inertia
 
 import opcount
-from opcount.counting.ops import dag_count
 from opcount.dynamics.base_parameters import base_inverse_dynamics, base_parameters, base_regressor
 from opcount.dynamics.numeric import evaluate_program
 from opcount.dynamics.regressor import regressor_columns, regressor_matrix, state_values

@@ -18,8 +18,16 @@ from ccheck import c_operation_counts, header_counts
 from hypothesis import given
 from hypothesis import strategies as st
 from test_chain_codegen import STRICT, link_parameters
-from test_spatial import SLOW, URDFS, dh_rows, pin_from_chain, pin_from_urdf, pin_torques, random_body, \
-    with_random_inertia
+from test_spatial import (
+    SLOW,
+    URDFS,
+    dh_rows,
+    pin_from_chain,
+    pin_from_urdf,
+    pin_torques,
+    random_body,
+    with_random_inertia,
+)
 
 import opcount
 from opcount.codegen.chain import generate_chain

@@ -34,8 +34,8 @@ from collections.abc import Callable, Iterable
 
 from ..analysis.analyze import check_cost_weights
 from ..counting.ops import OpCount, dag_count
-from ..dynamics.chain_functions import bias_program, mass_matrix_outputs
 from ..dynamics.aba import aba_program, torque_inputs
+from ..dynamics.chain_functions import bias_program, mass_matrix_outputs
 from ..dynamics.crba import crba_program
 from ..dynamics.regressor import derive_regressor
 from ..dynamics.spatial import derive_chain

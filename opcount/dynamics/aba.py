@@ -180,7 +180,7 @@ def aba_program(chain: Chain, *, numeric_inertia: bool = False, symbolic_geometr
             Ud[exact[0]] = exact[1]
         Ud = b.vec(f"Udw{i}", Ud[:3], i, "U / D, angular") + b.vec(f"Udv{i}", Ud[3:], i, "U / D, linear")
 
-        def passed(r: int, c: int, block) -> sp.Expr:
+        def passed(r: int, c: int, block, exact=exact, Ud=Ud, U=U) -> sp.Expr:
             """Entry (r, c) of I^a = I^A - U U^T / D (6x6 indices), exact zeros where I^a S = 0."""
             if exact is not None and exact[0] in (r, c):
                 return sp.Integer(0)
