@@ -43,6 +43,12 @@ CHAINS = {
     "stanford": lambda: dh([("R", 0, 0, .4), ("R", -H, 0, .15), ("P", H, 0, 0), ("R", 0, 0, 0), ("R", -H, 0, 0),
                             ("R", H, 0, 0)]),
     "cartesian-wrist": lambda: dh([("P", 0, 0, .4), ("P", -H, .1, .2), ("P", H, .2, .1), ("R", H, .1, 0)]),
+    # hypothesis found it: a prismatic joint between r1 and r2 whose frame sees the first axis
+    # off its own axes (theta = 1.5): its first moment along that axis moves.
+    "rpr-offset": lambda: chain_from_dh([dict(type="R", alpha=0.0, a=0.0, d=0.0, theta=0.0),
+                                         dict(type="P", alpha=H, a=0.0, d=0.0, theta=1.5),
+                                         dict(type="R", alpha=0.0, a=0.0, d=0.0, theta=0.0)], convention="modified"),
+    "rpp": lambda: dh([("R", 0, 0, .4), ("P", 0, .1, .2), ("P", -H, .2, .1), ("R", H, .1, 0)]),
 }
 
 

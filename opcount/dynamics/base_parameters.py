@@ -8,7 +8,10 @@ fixed placement (R, p) of joint j::
     revolute j, axis e_k (u, v the other axes in cyclic order):  m_j, the first moment along
         the axis h_k,j and the isotropic-about-the-axis inertia I_vv,j (E - e_k e_k^T) move;
         I_uu,j becomes I_uu,j - I_vv,j (Khalil's XXR_j = XX_j - YY_j for a z axis)
-    prismatic j:  the rotational inertia I_j (all six entries) moves, as R I_j R^T
+    prismatic j:  the rotational inertia I_j (all six entries) moves, as R I_j R^T; and when links
+        1..j-1 rotate about one direction d only (Khalil's links between r1 and r2), the first
+        moment along d moves too (every first moment when the axis is along d): the q_j-dependent
+        part of its inertia about O_{j-1} and the relative acceleration qdd_j a reach no joint
 
     m' = m,  h' = R h + m p,  I' = R I R^T + 2 (p . R h) E - R h p^T - p (R h)^T + m (|p|^2 E - p p^T)
 
@@ -151,6 +154,10 @@ def _transfer(R, p, m, h, inertia):
     return m, _vec_add(c, [m * x for x in p]), out
 
 
+def _cross_numbers(a, b) -> list:
+    return [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+
+
 def _aligned_axis(axis) -> int | None:
     nonzero = [k for k in range(3) if axis[k] != 0]
     if len(nonzero) == 1 and abs(axis[nonzero[0]]) == 1:
@@ -190,15 +197,24 @@ def _regrouped(chain: Chain, snap: float) -> tuple[list[dict[str, sp.Expr]], lis
             L[_FIRST[axis]] = sp.Integer(0)
         else:
             moved_h = [sp.Integer(0)] * 3
-            slide = _aligned_axis(num.vec(j.axis))
             along = directions[k]  # the one direction links 1..j-1 rotate about, in frame j
-            if k > 0 and along is not None and slide is not None:
-                # Links j-1 and j rotate only about `along`: the first moments whose inertia about
-                # O_{j-1} changes with q_j only in entries without effect move too.
-                moving = [d for d in range(3) if d != slide] if along == slide else [along]
-                for d in moving:
-                    moved_h[d] = L[_FIRST[d]]
-                    L[_FIRST[d]] = sp.Integer(0)
+            if k > 0 and along is not None:
+                # Links j-1 and j rotate only about d = `along`, so only d^T I d of their inertia has an
+                # effect. A first moment h of link j moves with the transfer at q_j = 0 when what the
+                # sliding adds has none: d^T (q (2 (a.h) E - h a^T - a h^T)) d = 0 (the inertia about
+                # O_{j-1} varies with q_j, and so does its rate) and d . (h x a) = 0 (the relative
+                # acceleration qdd_j a at O_j): every h when a is along d, else h along d.
+                a = num.vec(j.axis)
+                h = [L[name] for name in _FIRST]
+                if all(num(float(x)) == 0 for x in _cross_numbers(a, along)):
+                    moved_h, kept = h, [sp.Integer(0)] * 3
+                else:  # h = mu d + rest, mu = h_k / d_k for the largest d_k: slot k empties
+                    kk = max(range(3), key=lambda x: abs(float(along[x])))
+                    mu = h[kk] / along[kk]
+                    moved_h = [mu * along[x] for x in range(3)]
+                    kept = [sp.expand(h[x] - moved_h[x]) if x != kk else sp.Integer(0) for x in range(3)]
+                for x, name in enumerate(_FIRST):
+                    L[name] = kept[x]
             moved = _transfer(R, p, sp.Integer(0), moved_h, inertia)
             for name in _SLOTS:
                 L[name] = sp.Integer(0)
@@ -217,7 +233,9 @@ def _regrouped(chain: Chain, snap: float) -> tuple[list[dict[str, sp.Expr]], lis
             if value:
                 L[stem] = sp.Symbol(f"{stem}_{i}", real=True)
         axis = _aligned_axis(num.vec(j.axis))
-        if j.armature and j.kind == "R" and directions[i - 1] is not None and directions[i - 1] != axis:
+        along = directions[i - 1]
+        perpendicular = along is not None and num(float(sum(x * y for x, y in zip(along, num.vec(j.axis))))) == 0
+        if j.armature and j.kind == "R" and axis is not None and perpendicular:
             # Khalil's r2 perpendicular to r1: the inertia about axis j reaches no earlier joint, so
             # its column is qdd_j e_j, the armature's (the recursion cancels it only through
             # s^2 + c^2 = 1, which the customized regressor's exact zeros do not show).
@@ -229,10 +247,10 @@ def _regrouped(chain: Chain, snap: float) -> tuple[list[dict[str, sp.Expr]], lis
     return links, notes
 
 
-def _single_rotation_axes(chain: Chain, num: _Snapper) -> list[int | None]:
-    """Per joint j, the coordinate axis of frame j along which links 1..j-1 all rotate, when
-    their revolute joints (at least one) are all parallel and that direction is a coordinate
-    axis of frame j; else None (Khalil's links between r1 and r2)."""
+def _single_rotation_axes(chain: Chain, num: _Snapper) -> list:
+    """Per joint j, the direction (in frame j, snapped) about which links 1..j-1 all rotate, when
+    their revolute joints (at least one) are all parallel; else None (Khalil's links between r1
+    and r2). It is constant in frame j: every rotation so far is about it."""
     R0 = np.eye(3)
     direction = None  # base frame
     single = True
@@ -241,8 +259,7 @@ def _single_rotation_axes(chain: Chain, num: _Snapper) -> list[int | None]:
         R0 = R0 @ np.array([[float(x) for x in row] for row in num.mat(j.rotation)])
         here = None
         if single and direction is not None:
-            local = [num(x) for x in R0.T @ direction]
-            here = _aligned_axis(local)
+            here = [num(x) for x in R0.T @ direction]
         out.append(here)
         if j.kind == "R":
             axis = R0 @ np.array(j.axis)
