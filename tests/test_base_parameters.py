@@ -48,6 +48,8 @@ CHAINS = {
     "rpr-offset": lambda: chain_from_dh([dict(type="R", alpha=0.0, a=0.0, d=0.0, theta=0.0),
                                          dict(type="P", alpha=H, a=0.0, d=0.0, theta=1.5),
                                          dict(type="R", alpha=0.0, a=0.0, d=0.0, theta=0.0)], convention="modified"),
+    "rx90": lambda: dh([("R", 0, 0, 0), ("R", -H, 0, 0), ("R", 0, .45, 0), ("R", H, 0, .45), ("R", -H, 0, 0),
+                        ("R", H, 0, 0)]),
     "rpp": lambda: dh([("R", 0, 0, .4), ("P", 0, .1, .2), ("P", -H, .2, .1), ("R", H, .1, 0)]),
 }
 
@@ -138,12 +140,14 @@ def test_armatures_of_the_first_and_a_perpendicular_second_axis_join_their_zz():
     assert bp.count == bp.numeric.rank and bp.agrees
 
 
-def test_puma_inverse_dynamics_in_base_parameters_meets_opensymoro():
-    """OpenSYMORO's customized inverse dynamics of the PUMA 560 in base parameters: 315 mults, 253 adds."""
-    r = opcount.analyze(CHAINS["puma"](), form="central", parameters="base")
+@pytest.mark.parametrize("name, peer", [("puma", (315, 253)), ("rx90", (287, 226))])
+def test_inverse_dynamics_in_base_parameters_meets_opensymoro(name, peer):
+    """OpenSYMORO's customized inverse dynamics in base parameters: PUMA 560 315 mults / 253 adds,
+    RX-90 287 / 226 (not below them: equal)."""
+    r = opcount.analyze(CHAINS[name](), form="central", parameters="base")
     ops = r.controllers[0].ops
-    assert ops.mults <= 315 and ops.adds <= 253
-    full = opcount.analyze(CHAINS["puma"](), form="central").controllers[0].ops
+    assert ops.mults <= peer[0] and ops.adds <= peer[1]
+    full = opcount.analyze(CHAINS[name](), form="central").controllers[0].ops
     assert ops.mults < full.mults and ops.adds < full.adds
 
 
