@@ -6,6 +6,7 @@ import click
 
 from ..analysis.analyze import check_cost_weight
 from ..analysis.comparison import compare_forms
+from ..arguments import number_from_text
 from ..counting.forms import FORMS
 from ..errors import InvalidInputError
 from ..export import check_distinct_outputs
@@ -51,7 +52,8 @@ def command(dof, forms, add_cost, mul_cost, control_law, time_per_unit, hop_late
     """
     check_distinct_outputs(plot=plot, output=output)
     timing = any(v is not None for v in (time_per_unit, hop_latency, per_scalar, topology, plot))
-    choice = chain_from_options(urdf, dh_file, base, tip, snap, numeric_inertia, symbolic_geometry)
+    choice = chain_from_options(urdf, dh_file, base, tip, snap, numeric_inertia, symbolic_geometry,
+                                trees="compare")
     if choice is not None and dof is not None:
         raise click.UsageError("--dof does not apply with --urdf/--dh (the file fixes N)")
     if timing:
@@ -86,7 +88,8 @@ def _seconds(param, value):
     if value is None:
         return None
     try:
-        return check_cost_weight(param.name.replace("_", " "), value)
+        name = param.name.replace("_", " ")
+        return check_cost_weight(name, number_from_text(name, value))
     except InvalidInputError as exc:
         raise click.BadParameter(str(exc), param=param) from None
 

@@ -16,6 +16,7 @@
 
 from __future__ import annotations
 
+from ..arguments import instance
 from ..dynamics.newton_euler import paper_terms
 from ..dynamics.program import Program
 from ..dynamics.programs import FORMS, PAPER_FORMS, check_form, form_program
@@ -77,6 +78,7 @@ def program_counts(program: Program, form: str, sign_inputs=frozenset(), rows=No
     like sin/cos in ``trig``: never in the cost. `rows`, when given, are the outputs joint i's
     controller computes (row i of a matrix, e.g. the regressor); by default output i alone.
     """
+    instance("program", program, Program, "from derive_chain(...).program")
     check_chain_form(form)
     signs = frozenset(sign_inputs)
     if form == "recursive":

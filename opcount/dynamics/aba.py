@@ -30,6 +30,7 @@ from ..errors import InvalidInputError
 from ..model.chain import Chain
 from .newton_euler import ArmSymbols
 from .program import Program, Quantity
+from .regressor import require_serial
 from .spatial import _Builder, _cross, _matvec, _Snapper, inertial_symbols, outward_pass
 
 __all__ = ["aba_program", "torque_inputs"]
@@ -59,8 +60,7 @@ def _tr(a):
 def aba_program(chain: Chain, *, numeric_inertia: bool = False, symbolic_geometry: bool = False,
                 snap: float = 1e-9) -> Program:
     """qdd of `chain` by the ABA (module docstring); arguments as `derive_chain`."""
-    if not isinstance(chain, Chain):
-        raise InvalidInputError(f"aba_program needs a Chain, got {type(chain).__name__}")
+    require_serial(chain, "aba_program")
     if not (isinstance(snap, (int, float)) and 0 <= snap < 0.5 and math.isfinite(snap)):
         raise InvalidInputError(f"snap must be a number in [0, 0.5), got {snap!r}")
     n = chain.dof

@@ -46,7 +46,7 @@ from ..errors import InvalidInputError
 from ..model.chain import INERTIAL_NAMES, Chain
 from .chain_functions import specialize
 from .program import Program
-from .regressor import RegressorDerivation, derive_regressor, regressor_columns, regressor_matrix
+from .regressor import RegressorDerivation, derive_regressor, regressor_columns, regressor_matrix, require_serial
 from .spatial import ChainDerivation, _Snapper, derive_chain
 
 __all__ = [
@@ -328,8 +328,7 @@ def numeric_base(chain: Chain, states: int | None = None, seed: int = 0, tol: fl
 @lru_cache(maxsize=16)
 def base_parameters(chain: Chain, snap: float = 1e-9) -> BaseParameters:
     """The base parameters of `chain` by the regrouping rules, checked against `numeric_base`."""
-    if not isinstance(chain, Chain):
-        raise InvalidInputError(f"base_parameters needs a Chain, got {type(chain).__name__}")
+    require_serial(chain, "base_parameters")
     links, notes = _regrouped(chain, snap)
     d = derive_regressor(chain, snap=snap)
     columns = d.columns

@@ -30,6 +30,7 @@ from ..model.chain import Chain
 from .chain_functions import mass_matrix_outputs
 from .newton_euler import ArmSymbols
 from .program import Program, Quantity
+from .regressor import require_serial
 from .spatial import _Builder, _cross, _Snapper, inertial_symbols, outward_pass
 
 __all__ = ["crba_program"]
@@ -41,8 +42,7 @@ _AXES = "xyz"
 def crba_program(chain: Chain, *, numeric_inertia: bool = False, symbolic_geometry: bool = False,
                  snap: float = 1e-9) -> Program:
     """M(q) of `chain` by the CRBA (module docstring); arguments as `derive_chain`."""
-    if not isinstance(chain, Chain):
-        raise InvalidInputError(f"crba_program needs a Chain, got {type(chain).__name__}")
+    require_serial(chain, "crba_program")
     if not (isinstance(snap, (int, float)) and 0 <= snap < 0.5 and math.isfinite(snap)):
         raise InvalidInputError(f"snap must be a number in [0, 0.5), got {snap!r}")
     n = chain.dof

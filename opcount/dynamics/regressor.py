@@ -46,6 +46,7 @@ from .spatial import _Builder, _cross, _matvec, _Snapper, outward_pass
 
 __all__ = [
     "PINOCCHIO_ORDER",
+    "require_serial",
     "RegressorDerivation",
     "derive_regressor",
     "regressor_columns",
@@ -57,6 +58,14 @@ _AXES = "xyz"
 #: (theirs: m, mc_x, mc_y, mc_z, Ixx, Ixy, Iyy, Ixz, Iyz, Izz).
 PINOCCHIO_ORDER = (0, 1, 2, 3, 4, 5, 7, 6, 8, 9)
 _INERTIA_ENTRIES = {"XX": (0, 0), "XY": (0, 1), "XZ": (0, 2), "YY": (1, 1), "YZ": (1, 2), "ZZ": (2, 2)}
+
+
+def require_serial(chain: Chain, what: str) -> None:
+    """Refuse a tree: these derivations carry wrenches down a chain whose parents are i-1."""
+    if not isinstance(chain, Chain):
+        raise InvalidInputError(f"{what} needs a Chain, got {type(chain).__name__}")
+    if tuple(chain.parents) != tuple(range(chain.dof)):
+        raise InvalidInputError(f"{what} is derived for serial chains only; {chain.name} is a tree")
 
 
 def regressor_columns(chain: Chain) -> tuple[sp.Symbol, ...]:
@@ -170,8 +179,7 @@ def derive_regressor(chain: Chain, *, symbolic_geometry: bool = False, snap: flo
     snap : float
         Tolerance for making a number exactly 0 or +-1.
     """
-    if not isinstance(chain, Chain):
-        raise InvalidInputError(f"derive_regressor needs a Chain, got {type(chain).__name__}")
+    require_serial(chain, "derive_regressor")
     if not (isinstance(snap, (int, float)) and 0 <= snap < 0.5 and math.isfinite(snap)):
         raise InvalidInputError(f"snap must be a number in [0, 0.5), got {snap!r}")
     n = chain.dof

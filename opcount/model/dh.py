@@ -35,8 +35,10 @@ from pathlib import Path
 
 import numpy as np
 
+from ..arguments import text
 from ..errors import InvalidInputError, shown
 from .chain import STANDARD_GRAVITY_VECTOR, Chain, Joint, rot_x, rot_z
+from .limits import MAX_CHAIN_JOINTS, check_magnitude, check_name, file_named, floating_point_refused, named
 from .tomlfile import read_toml
 
 __all__ = ["CONVENTIONS", "chain_from_dh", "load_dh_toml"]
@@ -44,16 +46,18 @@ __all__ = ["CONVENTIONS", "chain_from_dh", "load_dh_toml"]
 CONVENTIONS = ("standard", "modified")
 _REQUIRED = ("type", "alpha", "a", "d", "theta")
 _OPTIONAL = ("mass", "com", "inertia", "viscous", "coulomb", "armature", "name")
-_MAX_BYTES = 1 << 20
 
 
 def _number(where: str, key: str, value) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
         raise InvalidInputError(f"{where}: '{key}' must be a number, got {shown(value)}")
-    x = float(value)
+    try:
+        x = float(value)
+    except OverflowError:  # an int beyond float range
+        x = math.inf
     if not math.isfinite(x):
-        raise InvalidInputError(f"{where}: '{key}' must be finite, got {value!r}")
-    return x
+        raise InvalidInputError(f"{where}: '{key}' must be finite, got {shown(value)}")
+    return check_magnitude(f"{where}: '{key}'", x)
 
 
 def _inertia(where: str, value) -> np.ndarray:
@@ -67,17 +71,19 @@ def _inertia(where: str, value) -> np.ndarray:
 
 
 def chain_from_dh(
-    rows: Sequence[Mapping],
+    rows: Sequence[Mapping] | str | os.PathLike,
     convention: str = "standard",
     gravity: Sequence[float] = STANDARD_GRAVITY_VECTOR,
     name: str = "dh chain",
 ) -> Chain:
-    """Build a `Chain` from DH rows.
+    """Build a `Chain` from DH rows, or read one from a TOML file (as `chain_from_urdf` takes a path).
 
     Parameters
     ----------
-    rows : sequence of mappings
-        One per joint, keys as in the module docstring; unknown keys are refused.
+    rows : sequence of mappings, or a path
+        One per joint, keys as in the module docstring; unknown keys are refused. A path (str or
+        path-like) is read by `load_dh_toml`, which takes the convention, gravity and name from
+        the file.
     convention : {"standard", "modified"}
     gravity : 3 floats
         Base-frame gravitational acceleration.
@@ -86,12 +92,25 @@ def chain_from_dh(
     Returns
     -------
     Chain
+
+    Raises
+    ------
+    InvalidInputError
+        More than `MAX_CHAIN_JOINTS` rows (refused before any row is read), an unknown or missing
+        key, a number that is not finite or beyond `MAX_MAGNITUDE`, a name that is not text, too
+        long or repeated; the message names the row and the key.
     """
-    if convention not in CONVENTIONS:
+    if isinstance(rows, (str, os.PathLike)):
+        return load_dh_toml(rows)
+    if not isinstance(convention, str) or convention not in CONVENTIONS:
         raise InvalidInputError(f"unknown DH convention {shown(convention)}; choose from {CONVENTIONS}")
-    if isinstance(rows, (str, bytes, Mapping)) or not isinstance(rows, Sequence) or not rows:
-        raise InvalidInputError("DH table must be a non-empty list of rows")
-    parsed, notes = [], []
+    if isinstance(rows, (bytes, Mapping)) or not isinstance(rows, Sequence) or not rows:
+        raise InvalidInputError(f"DH table (rows) must be a non-empty list of rows, got {shown(rows)}")
+    if len(rows) > MAX_CHAIN_JOINTS:  # up front: each row becomes a joint of every derivation
+        raise InvalidInputError(f"DH table has {len(rows)} rows (at most {MAX_CHAIN_JOINTS} joints)")
+    text("name", name)
+    name = check_name("DH chain", name)
+    parsed, notes, rows_named = [], [], {}
     for k, row in enumerate(rows, start=1):
         where = f"DH row {k}"
         if not isinstance(row, Mapping):
@@ -105,11 +124,17 @@ def chain_from_dh(
         if row["type"] not in ("R", "P"):
             raise InvalidInputError(f"{where}: 'type' must be 'R' or 'P', got {shown(row['type'])}")
         p = {key: _number(where, key, row[key]) for key in ("alpha", "a", "d", "theta")}
+        degrees = [key for key in ("alpha", "theta") if abs(p[key]) > 2 * math.pi]
+        if degrees:  # DH tables in papers are often in degrees; opcount reads radians
+            notes.append(f"{where}: |{'|, |'.join(degrees)}| > 2 pi: radians are expected (degrees?)")
         p["type"] = row["type"]
-        p["name"] = str(row.get("name", f"joint{k}"))
+        p["name"] = check_name(f"{where}: 'name'", row.get("name", f"joint{k}"))
+        if p["name"] in rows_named:
+            raise InvalidInputError(f"{where}: name {named(p['name'])} is also row {rows_named[p['name']]}'s")
+        rows_named[p["name"]] = k
         p["mass"] = _number(where, "mass", row.get("mass", 0.0))
         if "mass" not in row:
-            notes.append(f"DH row {k} ({p['name']}) gives no mass: link {k} is massless")
+            notes.append(f"DH row {k} ({named(p['name'])}) gives no mass: link {k} is massless")
         com = row.get("com", (0.0, 0.0, 0.0))
         if isinstance(com, (str, bytes)) or not isinstance(com, Sequence) or len(com) != 3:
             raise InvalidInputError(f"{where}: 'com' must be 3 numbers")
@@ -119,6 +144,13 @@ def chain_from_dh(
             p[key] = _number(where, key, row.get(key, 0.0))
         parsed.append(p)
 
+    with floating_point_refused("DH table"):
+        joints = _joints(parsed, convention)
+        return Chain(tuple(joints), gravity=tuple(gravity), name=name, notes=tuple(notes))
+
+
+def _joints(parsed: list[dict], convention: str) -> list[Joint]:
+    """One `Joint` per checked row (module docstring: where each convention puts what)."""
     joints = []
     # Standard DH: the trailing transform of the previous row, carried into this placement.
     carry_r, carry_p = np.eye(3), np.zeros(3)
@@ -142,7 +174,7 @@ def chain_from_dh(
                 viscous=p["viscous"], coulomb=p["coulomb"], armature=p["armature"],
             )
         )
-    return Chain(tuple(joints), gravity=tuple(gravity), name=name, notes=tuple(notes))
+    return joints
 
 
 def load_dh_toml(path: str | os.PathLike) -> Chain:
@@ -163,16 +195,21 @@ def load_dh_toml(path: str | os.PathLike) -> Chain:
     """
     data = read_toml(path, "DH file")
     path = Path(path)
+    file = file_named("DH file", path)
     unknown = sorted(set(data) - {"name", "convention", "gravity", "joint"})
     if unknown:
-        raise InvalidInputError(f"DH file {path}: unknown keys {unknown}")
+        raise InvalidInputError(f"{file}: unknown keys {unknown}")
     if "joint" not in data:
-        raise InvalidInputError(f"DH file {path}: no [[joint]] rows")
+        raise InvalidInputError(f"{file}: no [[joint]] rows")
     gravity = data.get("gravity", STANDARD_GRAVITY_VECTOR)
     if not isinstance(gravity, (list, tuple)) or len(gravity) != 3:
-        raise InvalidInputError(f"DH file {path}: 'gravity' must be 3 numbers")
-    gravity = [_number(f"DH file {path}", "gravity", g) for g in gravity]
-    return chain_from_dh(
-        data["joint"], convention=data.get("convention", "standard"), gravity=gravity,
-        name=str(data.get("name", path.stem)),
-    )
+        raise InvalidInputError(f"{file}: 'gravity' must be 3 numbers")
+    gravity = [_number(f"{file}", "gravity", g) for g in gravity]
+    convention = data.get("convention", "standard")
+    if not isinstance(convention, str):
+        raise InvalidInputError(f"{file}: 'convention' must be text, got {shown(convention)}")
+    name = check_name(f"{file}: 'name'", data.get("name", path.stem))
+    try:
+        return chain_from_dh(data["joint"], convention=convention, gravity=gravity, name=name)
+    except InvalidInputError as exc:
+        raise InvalidInputError(f"{file}: {exc}") from None
