@@ -237,3 +237,15 @@ def test_symbolic_geometry_evaluates_to_the_same_regressor():
 def test_the_planar_arm_has_no_regressor_quantity():
     with pytest.raises(InvalidInputError, match="apply to a Chain"):
         opcount.analyze(3, quantity="regressor")
+
+
+def test_a_tree_is_refused_in_one_line():
+    from opcount.dynamics.aba import aba_program
+    from opcount.dynamics.base_parameters import base_parameters
+    from opcount.dynamics.crba import crba_program
+    from opcount.model.chain import Chain, Joint
+
+    tree = Chain(tuple(Joint(f"j{k}", "R", translation=(0.1, 0, 0), mass=1.0) for k in range(3)), parents=(0, 1, 1))
+    for derive in (derive_regressor, crba_program, aba_program, base_parameters):
+        with pytest.raises(InvalidInputError, match="serial chains only"):
+            derive(tree)

@@ -22,7 +22,8 @@ def command(urdf, dh_file, base, tip, snap, numeric_inertia, symbolic_geometry, 
     Each base parameter is a named linear combination of the standard ones (Khalil & Kleinfinger's
     regrouping rules); their number must equal the rank of the regressor stacked over random states.
     """
-    choice = chain_from_options(urdf, dh_file, base, tip, snap, numeric_inertia, symbolic_geometry)
+    choice = chain_from_options(urdf, dh_file, base, tip, snap, numeric_inertia, symbolic_geometry,
+                                trees="base-parameters")
     if choice is None:
         raise click.UsageError("give a chain: --urdf FILE or --dh FILE.toml")
     if numeric_inertia or symbolic_geometry:
