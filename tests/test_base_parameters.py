@@ -17,7 +17,6 @@ from test_regressor import pinocchio_order, standard_parameters
 from test_spatial import SLOW, URDFS, dh_rows, pin_from_chain, pin_from_urdf, random_body, with_random_inertia
 
 import opcount
-from opcount.counting.ops import dag_count
 from opcount.dynamics.base_parameters import base_inverse_dynamics, base_parameters, base_regressor
 from opcount.dynamics.numeric import evaluate_program
 from opcount.dynamics.regressor import regressor_columns, regressor_matrix, state_values
@@ -44,6 +43,14 @@ CHAINS = {
     "stanford": lambda: dh([("R", 0, 0, .4), ("R", -H, 0, .15), ("P", H, 0, 0), ("R", 0, 0, 0), ("R", -H, 0, 0),
                             ("R", H, 0, 0)]),
     "cartesian-wrist": lambda: dh([("P", 0, 0, .4), ("P", -H, .1, .2), ("P", H, .2, .1), ("R", H, .1, 0)]),
+    # hypothesis found it: a prismatic joint between r1 and r2 whose frame sees the first axis
+    # off its own axes (theta = 1.5): its first moment along that axis moves.
+    "rpr-offset": lambda: chain_from_dh([dict(type="R", alpha=0.0, a=0.0, d=0.0, theta=0.0),
+                                         dict(type="P", alpha=H, a=0.0, d=0.0, theta=1.5),
+                                         dict(type="R", alpha=0.0, a=0.0, d=0.0, theta=0.0)], convention="modified"),
+    "rx90": lambda: dh([("R", 0, 0, 0), ("R", -H, 0, 0), ("R", 0, .45, 0), ("R", H, 0, .45), ("R", -H, 0, 0),
+                        ("R", H, 0, 0)]),
+    "rpp": lambda: dh([("R", 0, 0, .4), ("P", 0, .1, .2), ("P", -H, .2, .1), ("R", H, .1, 0)]),
 }
 
 
@@ -133,12 +140,14 @@ def test_armatures_of_the_first_and_a_perpendicular_second_axis_join_their_zz():
     assert bp.count == bp.numeric.rank and bp.agrees
 
 
-def test_puma_inverse_dynamics_in_base_parameters_meets_opensymoro():
-    """OpenSYMORO's customized inverse dynamics of the PUMA 560 in base parameters: 315 mults, 253 adds."""
-    r = opcount.analyze(CHAINS["puma"](), form="central", parameters="base")
+@pytest.mark.parametrize("name, peer", [("puma", (315, 253)), ("rx90", (287, 226))])
+def test_inverse_dynamics_in_base_parameters_meets_opensymoro(name, peer):
+    """OpenSYMORO's customized inverse dynamics in base parameters: PUMA 560 315 mults / 253 adds,
+    RX-90 287 / 226 (not below them: equal)."""
+    r = opcount.analyze(CHAINS[name](), form="central", parameters="base")
     ops = r.controllers[0].ops
-    assert ops.mults <= 315 and ops.adds <= 253
-    full = opcount.analyze(CHAINS["puma"](), form="central").controllers[0].ops
+    assert ops.mults <= peer[0] and ops.adds <= peer[1]
+    full = opcount.analyze(CHAINS[name](), form="central").controllers[0].ops
     assert ops.mults < full.mults and ops.adds < full.adds
 
 

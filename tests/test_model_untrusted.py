@@ -214,11 +214,10 @@ def invoke(args):
 
 @pytest.fixture(scope="module", autouse=True)
 def _imports_done():
-    # The 5 s bound is for the work a file causes, not for importing the CLI's modules (SymPy,
-    # yourdfpy: seconds on a loaded machine), which the first invocation of a process pays.
-    from opcount.model.urdf import _yourdfpy
+    # The 5 s bound is for the work a file causes, not for importing the CLI's modules (SymPy:
+    # seconds on a loaded machine), which the first invocation of a process pays.
+    import opcount.model.urdf  # noqa: F401
 
-    _yourdfpy()
     CliRunner().invoke(cli, ["analyze", "--help"])
 
 

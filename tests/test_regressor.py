@@ -18,8 +18,16 @@ from ccheck import c_operation_counts, header_counts
 from hypothesis import given
 from hypothesis import strategies as st
 from test_chain_codegen import STRICT, link_parameters
-from test_spatial import SLOW, URDFS, dh_rows, pin_from_chain, pin_from_urdf, pin_torques, random_body, \
-    with_random_inertia
+from test_spatial import (
+    SLOW,
+    URDFS,
+    dh_rows,
+    pin_from_chain,
+    pin_from_urdf,
+    pin_torques,
+    random_body,
+    with_random_inertia,
+)
 
 import opcount
 from opcount.codegen.chain import generate_chain
@@ -213,3 +221,31 @@ def test_bad_arguments_raise_one_clear_error():
     chain = chain_from_urdf(*URDFS["pendulum"])
     with pytest.raises(InvalidInputError):
         regressor_matrix(chain, [0.0], [0.0, 0.0], [0.0, 0.0])
+
+
+def test_symbolic_geometry_evaluates_to_the_same_regressor():
+    from opcount.model.families import spatial_family
+
+    chain = spatial_family(4)
+    d = derive_regressor(chain, symbolic_geometry=True)
+    assert {"px_2", "g_z"} <= {s.name for s, _ in d.parameters}
+    rng = np.random.default_rng(6)
+    q, qd, qdd = rng.normal(size=(3, 4))
+    close(regressor_matrix(chain, q, qd, qdd, derivation=d), regressor_matrix(chain, q, qd, qdd))
+
+
+def test_the_planar_arm_has_no_regressor_quantity():
+    with pytest.raises(InvalidInputError, match="apply to a Chain"):
+        opcount.analyze(3, quantity="regressor")
+
+
+def test_a_tree_is_refused_in_one_line():
+    from opcount.dynamics.aba import aba_program
+    from opcount.dynamics.base_parameters import base_parameters
+    from opcount.dynamics.crba import crba_program
+    from opcount.model.chain import Chain, Joint
+
+    tree = Chain(tuple(Joint(f"j{k}", "R", translation=(0.1, 0, 0), mass=1.0) for k in range(3)), parents=(0, 1, 1))
+    for derive in (derive_regressor, crba_program, aba_program, base_parameters):
+        with pytest.raises(InvalidInputError, match="serial chains only"):
+            derive(tree)

@@ -30,6 +30,7 @@ from ..errors import InvalidInputError
 from ..model.chain import Chain
 from .newton_euler import ArmSymbols
 from .program import Program, Quantity
+from .regressor import require_serial
 from .spatial import _Builder, _cross, _matvec, _Snapper, inertial_symbols, outward_pass
 
 __all__ = ["aba_program", "torque_inputs"]
@@ -59,9 +60,7 @@ def _tr(a):
 def aba_program(chain: Chain, *, numeric_inertia: bool = False, symbolic_geometry: bool = False,
                 snap: float = 1e-9) -> Program:
     """qdd of `chain` by the ABA (module docstring); arguments as `derive_chain`."""
-    if not isinstance(chain, Chain):
-        raise InvalidInputError(f"aba_program needs a Chain, got {type(chain).__name__}")
-    chain.check_serial("ABA")
+    require_serial(chain, "aba_program")
     if not (isinstance(snap, (int, float)) and 0 <= snap < 0.5 and math.isfinite(snap)):
         raise InvalidInputError(f"snap must be a number in [0, 0.5), got {snap!r}")
     n = chain.dof
@@ -181,7 +180,7 @@ def aba_program(chain: Chain, *, numeric_inertia: bool = False, symbolic_geometr
             Ud[exact[0]] = exact[1]
         Ud = b.vec(f"Udw{i}", Ud[:3], i, "U / D, angular") + b.vec(f"Udv{i}", Ud[3:], i, "U / D, linear")
 
-        def passed(r: int, c: int, block) -> sp.Expr:
+        def passed(r: int, c: int, block, exact=exact, Ud=Ud, U=U) -> sp.Expr:
             """Entry (r, c) of I^a = I^A - U U^T / D (6x6 indices), exact zeros where I^a S = 0."""
             if exact is not None and exact[0] in (r, c):
                 return sp.Integer(0)

@@ -192,9 +192,9 @@ class Kinematics:
 
     Per link k = i - 1 (0-based): ``w[k]``, ``dw[k]``, ``a[k]`` (3 expressions each, frame i),
     ``u[k]`` (3x3, U_i = [dw_i]x + [w_i]x^2) and ``squares[k]`` ((r, c) -> w_r w_c, r <= c, named);
-    ``axes[k]`` and ``origins[k]`` the joint axis and the origin p_i in frame i-1; ``qdd`` the
-    accelerations (the ``u_i`` of Eq. 4 with the control law). ``to_parent(k, v, stem, what)`` is
-    R_{k+1} v, named with `stem`; ``to_child(k, v)`` is R_{k+1}^T v (unnamed).
+    ``axes[k]`` and ``origins[k]`` the joint axis and the origin p_i in the parent's frame; ``qdd``
+    the accelerations (the ``u_i`` of Eq. 4 with the control law). ``to_parent(k, v, stem, what)``
+    is R_{k+1} v, named with `stem`; ``to_child(k, v)`` is R_{k+1}^T v (unnamed).
     """
 
     qdd: list
@@ -211,7 +211,8 @@ class Kinematics:
 
 def outward_pass(chain: Chain, b: _Builder, num: _Snapper, param: Callable, S: ArmSymbols, control_law: bool,
                  symbolic_geometry: bool) -> Kinematics:
-    """Velocities and accelerations of every link, outward (the module docstring's first half)."""
+    """Velocities and accelerations of every link, outward over the parents (the module docstring's
+    first half)."""
     n = chain.dof
     joints = chain.joints
     q, qd = S.q, S.qd

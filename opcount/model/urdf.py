@@ -17,7 +17,7 @@ leaf below the base). Along it:
 
 The file is untrusted input: `opcount.model.urdftree` parses it safely and checks its structure
 (one tree, unique names, known links, well-formed finite numbers) and size against
-`opcount.model.limits` before yourdfpy's element parser or any of the code below sees it.
+`opcount.model.limits` before `opcount.model.urdfxml` reads its elements or any of the code below sees it.
 """
 
 from __future__ import annotations

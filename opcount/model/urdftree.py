@@ -15,7 +15,7 @@ the file and the element:
   ``<inertia ixx ...>``, ``<dynamics damping friction>``) is a plain decimal number, finite and at
   most `MAX_MAGNITUDE` in magnitude; vectors have exactly three; a moving joint's axis is not zero.
 
-After these checks the element parser (yourdfpy) and the chain assembly can neither loop nor
+After these checks the element reader (urdfxml) and the chain assembly can neither loop nor
 overflow.
 """
 
@@ -152,7 +152,7 @@ def check_urdf_tree(path: Path, robot: etree._Element) -> UrdfTree:
                                                  "k_velocity"))):
             found = element.find(tag)
             for key in keys if found is not None else ():
-                # Not used by opcount, but parsed (by yourdfpy): a number, as urdfdom reads it.
+                # Not used by opcount, but read (by urdfxml): a number, as urdfdom reads it.
                 _numbers(where, found, key, 1, bounded=False)
 
     roots = [name for name in links if name not in parent]
