@@ -1,11 +1,17 @@
-"""Serial chains of revolute and prismatic joints: placements, axes and inertias.
+"""Kinematic trees of revolute and prismatic joints: placements, axes and inertias.
 
-A `Chain` is N joints in series from a fixed base. Joint i sits in frame i-1 at a
-fixed placement (rotation, translation); its motion (a rotation about `axis` for
-'R', a translation along it for 'P') gives frame i, to which link i is attached::
+A `Chain` is N joints from a fixed base, each with a parent: the previous joint by default
+(a serial chain), any earlier joint or the base in a tree (a humanoid, a dual arm, a hand;
+`parents`, as Pinocchio's ``Model.parents`` and RBDL's ``lambda``). Joint i sits in the
+frame of its parent at a fixed placement (rotation, translation); its motion (a rotation
+about `axis` for 'R', a translation along it for 'P') gives frame i, to which link i is
+attached::
 
     base (frame 0) --placement 1--> joint 1 --q1--> frame 1 (link 1)
-                   --placement 2--> joint 2 --q2--> frame 2 (link 2) ...
+                   --placement 2--> joint 2 --q2--> frame 2 (link 2) ...      (serial)
+
+    base --> joint 1 --> joint 2 --> joint 3        parents = (0, 1, 2, 1, 4)
+                    +--> joint 4 --> joint 5        (1-based, 0 the base)
 
 Every vector of a joint (axis, centre of mass) and its inertia are expressed in
 the joint's own frame i. All numbers are plain floats in tuples, so a chain is
@@ -20,8 +26,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..arguments import items, text
 from ..errors import InvalidInputError, shown
 from .arm import PlanarArm
+from .limits import MAX_MAGNITUDE, named
 from .numbers import finite_floats
 
 __all__ = [
@@ -46,16 +54,25 @@ _INERTIA_TOL = 1e-9
 
 
 def _floats(what: str, value, shape: tuple[int, ...], *rules) -> np.ndarray:
-    """`value` as a finite float array of `shape`; `rules` as in `finite_floats`, per entry."""
+    """`value` as a finite float array of `shape`, each entry at most `MAX_MAGNITUDE` in magnitude
+    (so that no product of a derivation overflows); `rules` as in `finite_floats`, per entry."""
     try:
+        if np.asarray(value).dtype.kind not in "iufO":  # text ("1"), booleans, complex: not numbers here
+            raise TypeError
         arr = np.asarray(value, dtype=float)
     except (TypeError, ValueError, OverflowError):
         raise InvalidInputError(f"{what} must be numbers of shape {shape}, got {shown(value)}") from None
     if arr.shape != shape:
         raise InvalidInputError(f"{what} must have shape {shape}, got {arr.shape}")
     finite_floats(arr.ravel().tolist(), lambda k, v: f"{what}: entry {k} is not a number: {shown(v)}",
-                  lambda k, v: f"{what} has a NaN or infinite entry: {shown(arr.tolist())}", *rules)
+                  lambda k, v: f"{what} has a NaN or infinite entry: {shown(arr.tolist())}", _bounded(what), *rules)
     return arr
+
+
+def _bounded(what: str):
+    """A `finite_floats` rule: the value is at most MAX_MAGNITUDE in magnitude."""
+    return (lambda x: abs(x) <= MAX_MAGNITUDE,
+            lambda k, v, x: f"{what}: {x!r} is beyond the limit of {MAX_MAGNITUDE:g} in magnitude")
 
 
 def _at_least_zero(what: str):
@@ -118,24 +135,27 @@ class Joint:
     armature: float = 0.0
 
     def __post_init__(self) -> None:
-        name = str(self.name)
-        if self.kind not in ("R", "P"):
-            raise InvalidInputError(f"joint {name}: kind must be 'R' or 'P', got {shown(self.kind)}")
-        axis = _floats(f"joint {name}: axis", self.axis, (3,))
+        name = text("joint name", self.name)
+        label = named(name)  # messages stay one line whatever the name holds
+        if not isinstance(self.kind, str) or self.kind not in ("R", "P"):
+            raise InvalidInputError(f"joint {label}: kind must be 'R' or 'P', got {shown(self.kind)}")
+        axis = _floats(f"joint {label}: axis", self.axis, (3,))
+        if np.abs(axis).max() > 2:  # not a unit vector, and its norm could overflow
+            raise InvalidInputError(f"joint {label}: axis must be a unit vector, got {shown(axis.tolist())}")
         norm = float(np.linalg.norm(axis))
         if abs(norm - 1.0) > _AXIS_TOL:
-            raise InvalidInputError(f"joint {name}: axis must be a unit vector, got norm {norm:.9g}")
-        rot = _floats(f"joint {name}: rotation", self.rotation, (3, 3))
+            raise InvalidInputError(f"joint {label}: axis must be a unit vector, got norm {norm:.9g}")
+        rot = _floats(f"joint {label}: rotation", self.rotation, (3, 3))
         if not np.allclose(rot.T @ rot, np.eye(3), rtol=0, atol=_ROT_TOL) or np.linalg.det(rot) < 0:
-            raise InvalidInputError(f"joint {name}: rotation is not a proper orthonormal matrix")
-        trans = _floats(f"joint {name}: translation", self.translation, (3,))
-        mass = float(_floats(f"joint {name}: mass", self.mass, (), _at_least_zero(f"joint {name}: mass")))
-        com = _floats(f"joint {name}: centre of mass", self.com, (3,))
-        inertia = _floats(f"joint {name}: inertia", self.inertia, (3, 3))
-        check_inertia(f"joint {name}: inertia", inertia)
+            raise InvalidInputError(f"joint {label}: rotation is not a proper orthonormal matrix")
+        trans = _floats(f"joint {label}: translation", self.translation, (3,))
+        mass = float(_floats(f"joint {label}: mass", self.mass, (), _at_least_zero(f"joint {label}: mass")))
+        com = _floats(f"joint {label}: com (centre of mass)", self.com, (3,))
+        inertia = _floats(f"joint {label}: inertia", self.inertia, (3, 3))
+        check_inertia(f"joint {label}: inertia", inertia)
         friction = {}
         for key in ("viscous", "coulomb", "armature"):
-            what = f"joint {name}: {key}"
+            what = f"joint {label}: {key}"
             friction[key] = float(_floats(what, getattr(self, key), (), _at_least_zero(what)))
         set_ = object.__setattr__
         set_(self, "name", name)
@@ -165,7 +185,7 @@ def chain_label(name: str, dof: int) -> str:
 
 @dataclass(frozen=True)
 class Chain:
-    """N joints in series from a fixed base.
+    """N joints from a fixed base: in series, or a kinematic tree (`parents`).
 
     Parameters
     ----------
@@ -175,26 +195,35 @@ class Chain:
     name : str
     notes : tuple of str
         What a loader merged, assumed or dropped (e.g. a link without ``<inertial>``).
+    parents : sequence of int, optional
+        The parent of each joint, 1-based with 0 the base, each before its child
+        (``parents[i-1] < i``); default the serial chain ``(0, 1, ..., N-1)``.
     """
 
     joints: tuple[Joint, ...]
     gravity: tuple[float, float, float] = STANDARD_GRAVITY_VECTOR
     name: str = "chain"
     notes: tuple[str, ...] = field(default=(), compare=False)
+    parents: tuple[int, ...] | None = None
 
     def __post_init__(self) -> None:
-        joints = tuple(self.joints)
+        name = text("chain name", self.name)
+        joints = items(f"chain {name}: joints", self.joints)
         if not joints:
-            raise InvalidInputError(f"chain {self.name}: needs at least one joint")
+            raise InvalidInputError(f"chain {name}: joints: needs at least one joint")
         if not all(isinstance(j, Joint) for j in joints):
-            raise InvalidInputError(f"chain {self.name}: joints must be Joint objects")
+            bad = next(j for j in joints if not isinstance(j, Joint))
+            raise InvalidInputError(f"chain {name}: joints must be Joint objects, got {shown(bad)}")
         names = [j.name for j in joints]
         if len(set(names)) != len(names):
-            raise InvalidInputError(f"chain {self.name}: joint names repeat: {names}")
+            raise InvalidInputError(f"chain {name}: joint names repeat: {names}")
+        notes = items(f"chain {name}: notes", self.notes)
+        for note in notes:
+            text(f"chain {name}: each of notes", note)
         object.__setattr__(self, "joints", joints)
-        object.__setattr__(self, "gravity", _tup(_floats(f"chain {self.name}: gravity", self.gravity, (3,))))
-        object.__setattr__(self, "name", str(self.name))
-        object.__setattr__(self, "notes", tuple(str(n) for n in self.notes))
+        object.__setattr__(self, "gravity", _tup(_floats(f"chain {name}: gravity", self.gravity, (3,))))
+        object.__setattr__(self, "notes", notes)
+        object.__setattr__(self, "parents", _parents(name, self.parents, len(joints)))
 
     @property
     def dof(self) -> int:
@@ -207,6 +236,47 @@ class Chain:
     def inertial_parameters(self) -> tuple[tuple[float, ...], ...]:
         """Per link, the 10 parameters of `Joint.inertial_parameters`."""
         return tuple(j.inertial_parameters() for j in self.joints)
+
+    def without(self, friction: bool = False, armature: bool = False) -> Chain:
+        """The same model with the joints' friction (viscous and Coulomb) and/or armature left out."""
+        from dataclasses import replace
+
+        zero = {**({"viscous": 0.0, "coulomb": 0.0} if friction else {}), **({"armature": 0.0} if armature else {})}
+        return replace(self, joints=tuple(replace(j, **zero) for j in self.joints)) if zero else self
+
+    @property
+    def serial(self) -> bool:
+        """Whether every joint's parent is the one before it."""
+        return self.parents == tuple(range(self.dof))
+
+    def children(self, i: int) -> tuple[int, ...]:
+        """The joints (1-based) whose parent is joint `i` (0: the base), in order."""
+        return tuple(k + 1 for k, p in enumerate(self.parents) if p == i)
+
+    @property
+    def depth(self) -> int:
+        """Joints on the longest path from the base to a leaf (N for a serial chain)."""
+        depth = [0] * (self.dof + 1)
+        for k, p in enumerate(self.parents):
+            depth[k + 1] = depth[p] + 1
+        return max(depth)
+
+
+def _parents(name: str, parents, n: int) -> tuple[int, ...]:
+    if parents is None:
+        return tuple(range(n))
+    try:
+        out = tuple(int(p) for p in parents)
+        exact = all(int(p) == p for p in parents)
+    except (TypeError, ValueError, OverflowError):
+        out, exact = (), False
+    if not exact or len(out) != n:
+        raise InvalidInputError(f"chain {name}: parents must be {n} whole numbers, one per joint, got {shown(parents)}")
+    bad = [i for i, p in enumerate(out, start=1) if not 0 <= p < i]
+    if bad:
+        raise InvalidInputError(f"chain {name}: the parent of joint {bad[0]} must be the base (0) or an earlier "
+                                f"joint (1..{bad[0] - 1}), got {out[bad[0] - 1]}")
+    return out
 
 
 # --- small rotation helpers (shared by the loaders) ---------------------------------------
