@@ -2,7 +2,7 @@
 ``opcount.templates`` package, an undefined variable an error, newlines as written.
 
 Every value a template prints goes through the escaping of its output (`opcount.escaping`):
-C comments' for ``*.c``/``*.h``, a build file's comment line for the Makefile and
+C comments' for ``*.c``/``*.h``, a build file's comment line for the Makefile, ``*.mk`` and
 CMakeLists.txt, Markdown's for ``*.md``. What opcount writes (identifiers, numbers, code)
 passes unchanged; text from a model file (names, paths) cannot become code there. A value
 already escaped for its place (`Escaped`, e.g. a Markdown code span) prints as is."""
@@ -25,7 +25,7 @@ def escaping_for(template_name: str):
         return c_comment
     if stem.endswith(".md"):
         return markdown_text
-    if stem.endswith(("Makefile", "CMakeLists.txt")):
+    if stem.endswith(("Makefile", "CMakeLists.txt", ".mk")):
         return build_comment
     raise ValueError(f"no escaping is defined for the template {template_name}")
 
