@@ -39,7 +39,7 @@ from ..version import __version__
 from .assignment import sample_names
 
 __all__ = ["AGENT_FORMS", "AGENT_FILES", "INSTALL_HINT", "AgentsUnavailable", "AgentPrograms", "agent_sources",
-           "agent_config", "with_agents", "build_agents", "libzmq_missing", "STRICT_AGENT_FLAGS",
+           "agent_config", "agent_launcher", "with_agents", "build_agents", "libzmq_missing", "STRICT_AGENT_FLAGS",
            "SANITIZER_FLAGS"]
 
 #: Schemes with generated agents: the generated folder's layout runs them (recursive: the split;
@@ -319,3 +319,24 @@ def build_agents(arm, form: str, folder: str | Path, cflags: str = STRICT_AGENT_
     if missing:
         raise BuildError(f"make agents did not build {', '.join(missing)}")
     return AgentPrograms(path, form, programs, cflags)
+
+
+def agent_launcher(programs: AgentPrograms, ts: float):
+    """``launch`` for `opcount.runtime.supervisor.supervise`: node j runs ``programs.programs[j - 1]``
+    with an ``agent_<j>.conf`` written beside its JSON configuration. Over ipc the agent listens at
+    the paths the Python node would bind; over tcp at 127.0.0.1 on a port the system chooses (its
+    HELLO says which)."""
+
+    def launch(j: int, cfg: dict, path: Path) -> list[str]:
+        folder, transport = cfg["dir"], cfg["transport"]
+
+        def bind(name: str) -> str:
+            return f"ipc://{os.path.join(folder, name)}.sock" if transport == "ipc" else "tcp://127.0.0.1:*"
+
+        binds = {"sample": bind(f"k{j}-sample"),
+                 **{link: bind(f"link-{link.replace('>', '-')}") for link in cfg["incoming"]}}
+        conf = Path(path).with_suffix(".conf")
+        conf.write_text(agent_config(cfg, binds, ts), encoding="utf-8")
+        return [str(programs.programs[j - 1]), str(conf)]
+
+    return launch

@@ -76,6 +76,8 @@ class RunResult:
     messages: list
     measurement: Measurement
     pids: dict = field(default_factory=dict)
+    nodes: str = "python"  # "python": opcount.runtime.node; "c": the generated agent programs
+    exit_codes: dict = field(default_factory=dict)  # node -> exit status (None: killed when reaped)
 
     @property
     def max_deviation(self) -> float:
@@ -109,7 +111,8 @@ class RunResult:
         return pd.DataFrame(data)
 
     def summary(self) -> dict:
-        return {"form": self.form, "arm": self.arm_label, "dof": self.dof, "transport": self.transport,
+        return {"form": self.form, "arm": self.arm_label, "dof": self.dof, "nodes": self.nodes,
+                "transport": self.transport,
                 "clock": self.clock, "cycles": self.cycles, "ts": self.ts,
                 "node_pids": [r["pid"] for r in self.reports],
                 "max_deviation": self.max_deviation, "deadline_misses": self.record.misses,
@@ -250,7 +253,7 @@ def calibrate_for(arm, form: str, transport: str = "ipc"):
 
 def run_controller(arm, form: str = "recursive", transport: str = "ipc", ts: float = 1e-3,
                    cycles: int | None = None, duration: float | None = None, clock: str = "lockstep",
-                   timeout: float = 5.0, calibration=None, progress=None, probe=None) -> RunResult:
+                   timeout: float = 5.0, calibration=None, progress=None, probe=None, agents=None) -> RunResult:
     """Run `form` on `arm` (the planar arm's N, a `PlanarArm` or a `Chain`), one process per node.
 
     Parameters
@@ -272,6 +275,9 @@ def run_controller(arm, form: str = "recursive", transport: str = "ipc", ts: flo
         Wraps the cycles (a progress bar).
     probe : callable, optional
         ``probe(nodes)`` once every node is ready (tests look at the process table there).
+    agents : opcount.runtime.agents.AgentPrograms, optional
+        Run these generated C agent programs (`opcount.runtime.agents.build_agents` of the same arm
+        and form) instead of the Python-hosted nodes: same wire, supervisor, plant and checks.
     """
     cycles = check_run_options(form, transport, clock, ts, cycles, duration)
     p = prepare(arm, form)
@@ -294,7 +300,19 @@ def run_controller(arm, form: str = "recursive", transport: str = "ipc", ts: flo
         from .calibrate import calibrate
 
         calibration = calibrate(plan, configs, lib, params, transport)
-    record, reports, pids = supervise(configs, transport, body, timeout=timeout, probe=probe)
+    launch, kind = None, "python"
+    if agents is not None:
+        from .agents import AgentPrograms, agent_launcher
+
+        if not isinstance(agents, AgentPrograms):
+            raise InvalidInputError(f"agents must be AgentPrograms (build_agents), got {type(agents).__name__}")
+        if agents.form != form or len(agents.programs) != plan.dof:
+            raise InvalidInputError(f"the agents run {agents.form!r} on {len(agents.programs)} nodes, "
+                                    f"this run is {form!r} on {plan.dof}")
+        launch, kind = agent_launcher(agents, float(ts)), "c"
+    exits: dict = {}
+    record, reports, pids = supervise(configs, transport, body, timeout=timeout, probe=probe, exits=exits,
+                                      **({"launch": launch} if launch else {}))
     cycles = len(record.sent)  # in real time, ticks at which a cycle was still in flight sampled nothing
     reference = reference_torques(lib, form, params, scenario.kp, scenario.kv, record.samples) \
         if clock == "lockstep" else None
@@ -308,4 +326,4 @@ def run_controller(arm, form: str = "recursive", transport: str = "ipc", ts: flo
     label = work.name
     measurement = measure(plan, configs, record, reports, calibration)
     return RunResult(form, transport, clock, plan.dof, cycles, float(ts), label, record, reports, reference,
-                     messages, measurement, pids)
+                     messages, measurement, pids, kind, exits)

@@ -29,7 +29,7 @@ from ..errors import OpcountError
 from . import wire
 from .node import bind_endpoint
 
-__all__ = ["TRANSPORTS", "RunFault", "NodeSet", "supervise"]
+__all__ = ["TRANSPORTS", "RunFault", "NodeSet", "python_node", "supervise"]
 
 #: Transports between processes (ZeroMQ's inproc joins threads of one process, not processes).
 TRANSPORTS = ("ipc", "tcp")
@@ -94,13 +94,22 @@ def _reap(procs) -> None:
             proc.wait()
 
 
+def python_node(j: int, cfg: dict, path: Path) -> list[str]:
+    """The command of a Python-hosted node (`opcount.runtime.node`) reading its configuration at `path`."""
+    return [sys.executable, "-m", "opcount.runtime.node", str(path)]
+
+
 def supervise(configs: list[dict], transport: str, body, timeout: float = 5.0, startup: float = 60.0,
-              probe=None) -> tuple[object, list[dict], dict]:
+              probe=None, launch=python_node, exits: dict | None = None) -> tuple[object, list[dict], dict]:
     """Start a node per entry of `configs`, connect them, run ``body(nodes)`` and stop them.
 
     Returns ``(body's result, the nodes' reports, pids)``. `configs` are the node configurations
     without the endpoints and folders this function adds. `probe(nodes)`, if given, is called once
     every node is READY (a test looks at the process table, or sends a bad frame, there).
+    ``launch(j, cfg, path)`` gives node j's command line from its full configuration (written as
+    JSON at `path`): a Python-hosted node by default, a generated agent program
+    (`opcount.runtime.agents.agent_launcher`) instead. `exits`, if given, receives each node's exit
+    status once it has been reaped (None: it had to be killed).
     """
     if transport not in TRANSPORTS:
         raise OpcountError(f"unknown transport {transport!r}; choose from {', '.join(TRANSPORTS)}")
@@ -133,7 +142,7 @@ def supervise(configs: list[dict], transport: str, body, timeout: float = 5.0, s
                 err = Path(folder) / f"node-{j}.err"
                 nodes.stderr.append(err)
                 with open(err, "wb") as fh:
-                    procs.append(subprocess.Popen([sys.executable, "-m", "opcount.runtime.node", str(path)],
+                    procs.append(subprocess.Popen(launch(j, cfg, path),
                                                   stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=fh,
                                                   process_group=0))
             nodes.procs = procs
@@ -160,6 +169,8 @@ def supervise(configs: list[dict], transport: str, body, timeout: float = 5.0, s
                     proc.wait(timeout=timeout)
                 except subprocess.TimeoutExpired:
                     pass
+            if exits is not None:
+                exits.update({j: proc.poll() for j, proc in enumerate(procs, start=1)})
             return result, [reports[j] for j in range(1, dof + 1)], nodes.pids
         finally:
             _reap(procs)
