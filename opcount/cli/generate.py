@@ -38,9 +38,12 @@ class _FormChoice(click.Choice):
                    "with --urdf/--dh the file's inertial, friction and armature values (zeros exploited).")
 @click.option("--force", is_flag=True,
               help="Fill an existing, non-empty folder: overwrite only files opcount wrote, refuse any other.")
+@click.option("--agents", is_flag=True,
+              help="Also write agent_<i>.c per node (its loop over ZeroMQ, the runtime's wire format), their "
+                   "configurations and make agents (libzmq via pkg-config); forms recursive and cse.")
 @cost_options
 @chain_options
-def command(dof, out, form, masses, lengths, gravity, params, bake_params, force, add_cost, mul_cost,
+def command(dof, out, form, masses, lengths, gravity, params, bake_params, force, agents, add_cost, mul_cost,
             urdf, dh_file, base, tip, snap, numeric_inertia, symbolic_geometry):
     """Write C99 controllers: joint_<i>.c per joint (Eq. 4), central.c, messages, header, Makefile.
 
@@ -52,6 +55,8 @@ def command(dof, out, form, masses, lengths, gravity, params, bake_params, force
     opc_mass_matrix and opc_bias in central.c (form 'cse'), or its recursive split
     (form 'recursive': the spatial quantities crossing each joint are the messages).
     """
+    if agents:
+        _check_agent_options(form, bake_params, numeric_inertia, symbolic_geometry)
     choice = chain_from_options(urdf, dh_file, base, tip, snap, numeric_inertia, symbolic_geometry,
                                 trees="generate")
     if choice is not None:
@@ -59,7 +64,7 @@ def command(dof, out, form, masses, lengths, gravity, params, bake_params, force
             raise click.UsageError("--dof, --masses, --lengths, --gravity and --params describe the planar arm; "
                                    "drop them with --urdf/--dh")
         _chain(choice, out, form, bake_params, force, add_cost, mul_cost, urdf or dh_file, base, tip,
-               "urdf" if urdf else "dh")
+               "urdf" if urdf else "dh", agents)
         return
     dof = resolve_dof(dof, masses, lengths, params)
     if form == "recursive" and bake_params:
@@ -70,31 +75,54 @@ def command(dof, out, form, masses, lengths, gravity, params, bake_params, force
     if bake_params and not (masses or lengths or params or gravity):
         note(f"baking the default arm: masses {list(arm.masses)}, lengths {list(arm.lengths)}, g {arm.gravity}")
     if form == "recursive":
-        _recursive(arm, out, force, add_cost, mul_cost)
+        _recursive(arm, out, force, add_cost, mul_cost, agents)
         return
     code = generate(
         arm.dof, form=form, arm=arm, bake_params=bake_params, add_cost=add_cost, mul_cost=mul_cost,
         progress=lambda items, total: track(items, total, "generating joint controllers"),
     )
+    code = _with_agents(code, arm, agents)
     path = write_generated(code, out, force=force)
     frame = code.to_pandas()[["function", "adds", "mults", "trig", "cost", "control_adds", "control_mults"]]
     title = f"opcount generate: {code.dof}R planar arm, form '{form}', {len(code.files)} files in {path}"
     emit(frame, code.to_dict(), "table", None, notes=code.notes, title=title)
 
 
-def _recursive(arm, out, force, add_cost, mul_cost):
+def _check_agent_options(form, bake_params, numeric_inertia, symbolic_geometry):
+    if form not in ("recursive", "cse"):
+        raise click.BadParameter(f"--agents runs the runtime's schemes: form recursive or cse, not {form!r}",
+                                 param_hint="'--form'")
+    for flag, on in (("--bake-params", bake_params), ("--numeric-inertia", numeric_inertia),
+                     ("--symbolic-geometry", symbolic_geometry)):
+        if on:
+            raise click.UsageError(f"--agents reads the parameters from each agent's configuration, as "
+                                   f"opcount run derives them: drop {flag}")
+
+
+def _with_agents(code, arm, agents: bool):
+    """`code` plus the agent programs (`opcount.runtime.agents.with_agents`) if asked."""
+    if not agents:
+        return code
+    from ..runtime.agentbuild import add_agents
+
+    note("adding the agent programs (the Plan's actions per node; compiles the controllers once)")
+    return add_agents(code, arm)
+
+
+def _recursive(arm, out, force, add_cost, mul_cost, agents=False):
     """Form 'recursive': a forward and a backward step per joint (`opcount.recursive_codegen`)."""
     from ..codegen.recursive import generate_recursive
 
     code = generate_recursive(arm.dof, add_cost, mul_cost,
                               progress=lambda items, total: track(items, total, "generating joint controllers"))
+    code = _with_agents(code, arm, agents)
     path = write_generated(code, out, force=force)
     frame = code.to_pandas()[["function", "adds", "mults", "trig", "cost", "control_adds", "control_mults"]]
     title = f"opcount generate: {code.dof}R planar arm, form 'recursive', {len(code.files)} files in {path}"
     emit(frame, code.to_dict(), "table", None, notes=code.notes, title=title)
 
 
-def _chain(choice, out, form, bake_params, force, add_cost, mul_cost, source, base, tip, kind):
+def _chain(choice, out, form, bake_params, force, add_cost, mul_cost, source, base, tip, kind, agents=False):
     """--urdf / --dh: `opcount.codegen.chain.generate_chain`."""
     from ..codegen.chain import CHAIN_FORMS, generate_chain
 
@@ -113,6 +141,7 @@ def _chain(choice, out, form, bake_params, force, add_cost, mul_cost, source, ba
     code = generate_chain(choice.chain, form, numeric_inertia=baked, symbolic_geometry=choice.symbolic_geometry,
                           snap=choice.snap, add_cost=add_cost, mul_cost=mul_cost, command=command, source=model,
                           progress=lambda items, total: track(items, total, "generating joint controllers"))
+    code = _with_agents(code, choice.chain, agents)
     path = write_generated(code, out, force=force)
     frame = code.to_pandas()[["function", "adds", "mults", "trig", "cost", "control_adds", "control_mults"]]
     title = (f"opcount generate: {choice.chain.label}, form '{form}', "

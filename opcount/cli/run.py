@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import contextlib
 import math
+import tempfile
+from pathlib import Path
 
 import click
 
@@ -86,10 +89,13 @@ def measured_table(run):
                    "prediction beside the measurement.")
 @click.option("--csv", "csv_path", type=str, callback=checked(check_writable), default=None,
               help="Write one row per cycle (time, latency, period, torques, angles) to FILE.")
+@click.option("--agents-c", "agents_c", is_flag=True,
+              help="Run the generated C agent programs (opcount generate --agents; built here with make agents "
+                   "against libzmq) instead of the Python-hosted nodes.")
 @chain_options
 @output_options
-def command(dof, form, transport, clock, ts, cycles, duration, timeout, calibrate, csv_path, urdf, dh_file, base,
-            tip, snap, numeric_inertia, symbolic_geometry, fmt, output):
+def command(dof, form, transport, clock, ts, cycles, duration, timeout, calibrate, csv_path, agents_c, urdf,
+            dh_file, base, tip, snap, numeric_inertia, symbolic_geometry, fmt, output):
     """Run a scheme's controllers as one OS process per joint over ZeroMQ, and measure it against the model."""
     from ..runtime.runner import CLOCKS
     from ..runtime.supervisor import TRANSPORTS
@@ -128,9 +134,11 @@ def command(dof, form, transport, clock, ts, cycles, duration, timeout, calibrat
                                      "cycle would miss its deadline", param_hint="'--ts'")
     if cycles is None and duration is None:
         cycles = 200
-    run = run_controller(arm, form, transport, ts, cycles, duration, clock, timeout, calibration,
-                         progress=lambda ks: track(ks, len(ks), f"{form}: cycles"))
-    notes = [f"{run.dof} node processes (pids {', '.join(str(p) for p in run.summary()['node_pids'])}), "
+    with _agents(agents_c, arm, form) as agents:
+        run = run_controller(arm, form, transport, ts, cycles, duration, clock, timeout, calibration,
+                             progress=lambda ks: track(ks, len(ks), f"{form}: cycles"), agents=agents)
+    kind = "C agent" if agents_c else "node"
+    notes = [f"{run.dof} {kind} processes (pids {', '.join(str(p) for p in run.summary()['node_pids'])}), "
              f"{transport}, {clock} clock, T_s = {run.ts:g} s, {run.cycles} cycles"]
     if clock == "lockstep":
         notes.append(f"torques vs the one-process generated C: max |difference| = {run.max_deviation:.3g}")
@@ -153,6 +161,22 @@ def command(dof, form, transport, clock, ts, cycles, duration, timeout, calibrat
         write_atomic(csv_path, run.to_pandas().to_csv(index=False))
     title = f"opcount run: {run.arm_label}, form {form}, one process per joint"
     emit(measured_table(run), run.to_dict(), fmt, output, None, notes, title)
+
+
+@contextlib.contextmanager
+def _agents(wanted: bool, arm, form: str):
+    """The C agents of `form` on `arm`, built in a private folder for this run (None: Python nodes)."""
+    if not wanted:
+        yield None
+        return
+    from ..runtime.agentbuild import build_agents
+    from ..runtime.agents import AGENT_FORMS
+
+    if form not in AGENT_FORMS:
+        raise click.BadParameter(f"C agents run {', '.join(AGENT_FORMS)}, not {form!r}", param_hint="'--form'")
+    note(f"building the C agents of {form} (make agents)")
+    with tempfile.TemporaryDirectory(prefix="opcount-agents-") as folder:
+        yield build_agents(arm, form, Path(folder) / "agents")
 
 
 def _plan(arm, form):

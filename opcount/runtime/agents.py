@@ -14,7 +14,7 @@ node of the scheme as its own program, in place of a Python-hosted node
     opc_transport_zmq.c   the transport on libzmq
     agents.mk             ``make agents`` (the Makefile includes it), libzmq found by pkg-config
 
-`build_agents` writes and builds such a folder (``make agents``) and returns the programs;
+`opcount.runtime.agentbuild.build_agents` writes and builds such a folder (``make agents``);
 `agent_config` writes the configuration the supervisor hands each program
 (`opcount.runtime.supervisor.supervise`'s ``launch``); ``run_controller(..., agents=...)`` runs
 them. `libzmq_missing` says why they cannot be built here (no pkg-config, no libzmq headers).
@@ -30,8 +30,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from types import MappingProxyType
 
-from ..codegen.build import BuildError, run_child
-from ..codegen.perjoint import MARKER, GeneratedCode, write_generated
+from ..codegen.build import run_child
+from ..codegen.perjoint import MARKER, GeneratedCode
 from ..codegen.templating import template_environment
 from ..errors import InvalidInputError, OpcountError
 from ..escaping import Escaped, c_comment, c_string
@@ -39,7 +39,7 @@ from ..version import __version__
 from .assignment import sample_names
 
 __all__ = ["AGENT_FORMS", "AGENT_FILES", "INSTALL_HINT", "AgentsUnavailable", "AgentPrograms", "agent_sources",
-           "agent_config", "agent_launcher", "with_agents", "build_agents", "libzmq_missing", "STRICT_AGENT_FLAGS",
+           "agent_config", "agent_launcher", "with_agents", "check_agent_form", "libzmq_missing", "STRICT_AGENT_FLAGS",
            "SANITIZER_FLAGS"]
 
 #: Schemes with generated agents: the generated folder's layout runs them (recursive: the split;
@@ -225,7 +225,7 @@ def _example_configs(configs: list[dict], ts: float = 1e-3, port: int = 47000) -
     """Loopback tcp addresses for every node, to start from (the plant binds control and torque)."""
     out = {}
     link_port = {}
-    for j, cfg in enumerate(configs, start=1):
+    for cfg in configs:
         for link in cfg["incoming"]:
             link_port[link] = port + 200 + len(link_port)
     for j, cfg in enumerate(configs, start=1):
@@ -242,26 +242,16 @@ def _example_configs(configs: list[dict], ts: float = 1e-3, port: int = 47000) -
 # --- the folder --------------------------------------------------------------------------------------
 
 
-def with_agents(code: GeneratedCode, arm, form: str | None = None) -> GeneratedCode:
-    """`code` plus the agent programs of `form` (default: the scheme of the generated form) on `arm`
-    (the planar arm's N, a `PlanarArm` or a `Chain`: the one `code` was generated for)."""
-    from .runner import prepare
-
+def with_agents(code: GeneratedCode, configs: list[dict], form: str | None = None) -> GeneratedCode:
+    """`code` plus the agent programs of `form` (default: the scheme of the generated form), from
+    the node configurations of that scheme on the arm `code` was generated for
+    (`opcount.runtime.runner.prepare(arm, form).configs`; `opcount.runtime.agentbuild.add_agents`
+    does both)."""
     if not isinstance(code, GeneratedCode):
         raise InvalidInputError(f"code must be a GeneratedCode, got {type(code).__name__}")
-    form = form or code.form
-    if form not in AGENT_FORMS:
-        raise InvalidInputError(f"agents are generated for the schemes {', '.join(AGENT_FORMS)}, not {form!r}")
-    if (form == "recursive") != (code.form == "recursive"):
-        raise InvalidInputError(f"scheme {form!r} runs on the {'recursive' if form == 'recursive' else 'cse'} "
-                                f"layout; this folder is form {code.form!r}")
-    if code.form == "paper":
-        raise InvalidInputError("agents run the runtime's schemes (recursive, cse, central), not form 'paper'")
-    if code.to_dict()["baked"]:
-        raise InvalidInputError("agents read the parameters at run time (their configuration): drop --bake-params")
-    p = prepare(arm, form)
-    if p.plan.dof != code.dof:
-        raise InvalidInputError(f"the arm has {p.plan.dof} joints, the generated code {code.dof}")
+    form = check_agent_form(code, form)
+    if len(configs) != code.dof:
+        raise InvalidInputError(f"the arm has {len(configs)} joints, the generated code {code.dof}")
     env = template_environment()
     command = next((line.split(": ", 1)[1] for line in code.files["opcount_arm.h"].splitlines()[:3]
                     if MARKER in line and ": " in line), f"with_agents(form={form!r})")
@@ -270,11 +260,26 @@ def with_agents(code: GeneratedCode, arm, form: str | None = None) -> GeneratedC
     files = dict(code.files)
     for template, name in AGENT_FILES:
         files[name] = env.get_template(template).render(context, file=name)
-    files.update(agent_sources(p.configs, context))
-    files.update(_example_configs(p.configs))
+    files.update(agent_sources(configs, context))
+    files.update(_example_configs(configs))
     files["Makefile"] = code.files["Makefile"] + env.get_template("agents_include.mk.j2").render(context)
     notes = (*code.notes, f"agents: agent_<i>.c per node of scheme {form!r}; make agents builds them against libzmq")
     return dataclasses.replace(code, files=MappingProxyType(files), notes=notes)
+
+
+def check_agent_form(code: GeneratedCode, form: str | None = None) -> str:
+    """The scheme whose agents `code` can host (`form`, default the generated form's), or refuse."""
+    form = form or code.form
+    if code.form == "paper":
+        raise InvalidInputError("agents run the runtime's schemes (recursive, cse, central), not form 'paper'")
+    if form not in AGENT_FORMS:
+        raise InvalidInputError(f"agents are generated for the schemes {', '.join(AGENT_FORMS)}, not {form!r}")
+    if (form == "recursive") != (code.form == "recursive"):
+        raise InvalidInputError(f"scheme {form!r} runs on the {'recursive' if form == 'recursive' else 'cse'} "
+                                f"layout; this folder is form {code.form!r}")
+    if code.to_dict()["baked"]:
+        raise InvalidInputError("agents read the parameters at run time (their configuration): drop --bake-params")
+    return form
 
 
 @dataclass(frozen=True)
@@ -287,47 +292,17 @@ class AgentPrograms:
     cflags: str
 
 
-def build_agents(arm, form: str, folder: str | Path, cflags: str = STRICT_AGENT_FLAGS, ldflags: str = "",
-                 jobs: int = 2) -> AgentPrograms:
-    """Generate the controllers and agents of `form` on `arm` into the new folder `folder` and
-    run ``make agents`` there with `cflags` (and `ldflags`, e.g. the sanitizers).
-
-    Raises `AgentsUnavailable` (no make, pkg-config or libzmq) or `BuildError`.
-    """
-    from .library import _generated, layout_of
-
-    if form not in AGENT_FORMS:
-        raise InvalidInputError(f"agents are generated for the schemes {', '.join(AGENT_FORMS)}, not {form!r}")
-    why = libzmq_missing()
-    if why is not None:
-        raise AgentsUnavailable(why)
-    from .runner import resolve_arm
-
-    _, key = resolve_arm(arm)
-    code = with_agents(_generated(key, layout_of(form)), arm, form)
-    path = write_generated(code, folder)
-    argv = ["make", "-s", "-C", str(path), f"-j{max(1, int(jobs))}", "agents", f"CFLAGS={cflags}",
-            f"LDFLAGS={ldflags}"]
-    try:
-        done = run_child(argv)
-    except OSError as exc:
-        raise AgentsUnavailable(f"make could not be started: {exc}") from None
-    if done.returncode != 0:
-        raise BuildError(f"make agents failed in {path}: {(done.stderr or done.stdout).strip()[-2000:]}")
-    programs = tuple(path / f"agent_{j}" for j in range(1, code.dof + 1))
-    missing = [p.name for p in programs if not os.access(p, os.X_OK)]
-    if missing:
-        raise BuildError(f"make agents did not build {', '.join(missing)}")
-    return AgentPrograms(path, form, programs, cflags)
-
-
-def agent_launcher(programs: AgentPrograms, ts: float):
+def agent_launcher(programs: AgentPrograms, ts: float, nodes=None):
     """``launch`` for `opcount.runtime.supervisor.supervise`: node j runs ``programs.programs[j - 1]``
     with an ``agent_<j>.conf`` written beside its JSON configuration. Over ipc the agent listens at
     the paths the Python node would bind; over tcp at 127.0.0.1 on a port the system chooses (its
-    HELLO says which)."""
+    HELLO says which). With `nodes` (a set of indices) only those run as C agents, the others as
+    Python-hosted nodes: the two speak one wire format and take each other's place."""
+    from .supervisor import python_node
 
     def launch(j: int, cfg: dict, path: Path) -> list[str]:
+        if nodes is not None and j not in nodes:
+            return python_node(j, cfg, path)
         folder, transport = cfg["dir"], cfg["transport"]
 
         def bind(name: str) -> str:

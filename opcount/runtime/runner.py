@@ -253,7 +253,8 @@ def calibrate_for(arm, form: str, transport: str = "ipc"):
 
 def run_controller(arm, form: str = "recursive", transport: str = "ipc", ts: float = 1e-3,
                    cycles: int | None = None, duration: float | None = None, clock: str = "lockstep",
-                   timeout: float = 5.0, calibration=None, progress=None, probe=None, agents=None) -> RunResult:
+                   timeout: float = 5.0, calibration=None, progress=None, probe=None, agents=None,
+                   agent_nodes=None) -> RunResult:
     """Run `form` on `arm` (the planar arm's N, a `PlanarArm` or a `Chain`), one process per node.
 
     Parameters
@@ -278,6 +279,8 @@ def run_controller(arm, form: str = "recursive", transport: str = "ipc", ts: flo
     agents : opcount.runtime.agents.AgentPrograms, optional
         Run these generated C agent programs (`opcount.runtime.agents.build_agents` of the same arm
         and form) instead of the Python-hosted nodes: same wire, supervisor, plant and checks.
+    agent_nodes : set of int, optional
+        With `agents`: only these nodes run as C agents, the others as Python-hosted nodes.
     """
     cycles = check_run_options(form, transport, clock, ts, cycles, duration)
     p = prepare(arm, form)
@@ -309,7 +312,13 @@ def run_controller(arm, form: str = "recursive", transport: str = "ipc", ts: flo
         if agents.form != form or len(agents.programs) != plan.dof:
             raise InvalidInputError(f"the agents run {agents.form!r} on {len(agents.programs)} nodes, "
                                     f"this run is {form!r} on {plan.dof}")
-        launch, kind = agent_launcher(agents, float(ts)), "c"
+        if agent_nodes is not None:
+            agent_nodes = set(agent_nodes)
+            if not agent_nodes or not agent_nodes <= set(range(1, plan.dof + 1)):
+                raise InvalidInputError(f"agent_nodes must be nodes among 1..{plan.dof}, got {sorted(agent_nodes)}")
+        launch = agent_launcher(agents, float(ts), agent_nodes)
+        kind = "c" if agent_nodes is None or len(agent_nodes) == plan.dof else \
+            "c at " + ", ".join(f"K{j}" for j in sorted(agent_nodes))
     exits: dict = {}
     record, reports, pids = supervise(configs, transport, body, timeout=timeout, probe=probe, exits=exits,
                                       **({"launch": launch} if launch else {}))
