@@ -154,7 +154,8 @@ def test_lockstep_3r_recursive_agents_replace_the_python_nodes(built):
         seen["children"] = agent_children()
         seen["pids"] = dict(nodes.pids)
 
-    run = run_controller(3, "recursive", cycles=CYCLES, agents=built, probe=probe)
+    run = run_controller(3, "recursive", cycles=300, agents=built, probe=probe)
+    # 300 cycles: each REPORT (every action's stamps) is a frame longer than an agent's 64 KiB buffer
     # the three node processes are the agent programs, children of this one, and they reported
     procs = seen["children"]
     assert sorted(c.split()[0] for c in procs.values()) == [str(p) for p in built.programs]
