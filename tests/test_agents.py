@@ -245,3 +245,36 @@ def test_cli_run_agents_c():
     bad = CliRunner().invoke(main, ["run", "--dof", "2", "--agents-c", "--form", "tree", "--cycles", "2",
                                     "--no-calibrate"])
     assert bad.exit_code == 2 and "C agents run" in bad.output
+
+
+# --- late and lost messages ---------------------------------------------------------------------
+
+
+@needs_libzmq
+def test_injected_loss_is_counted_exactly_and_held_by_the_documented_rule(built):
+    """Drop 20 % of K_1 -> K_2's messages: K_2 waits its deadline, then uses the link's last values
+    (misses = 3 in a row at most). Dropped (sender) = missed (receiver) exactly; the cycles with a
+    loss are exactly the cycles whose torques differ from the one-process C on the same samples,
+    and every other cycle equals it. (The other nodes keep the long timeout: a hold delays K_2's
+    own messages by its deadline, which a downstream deadline as short would count as a miss too.)"""
+    cycles = 40
+    run = run_controller(3, "recursive", cycles=cycles, agents=built, agent_settings={
+        2: {"misses": 3, "deadline": 0.05}, 1: {"drop": "1>2 0.2 2"}})
+    dropped, missed = run.losses["dropped"].get("1>2", 0), run.losses["missed"].get("1>2", 0)
+    assert 0 < dropped == missed < cycles
+    sent = {m["link"]: m for m in run.messages}["1>2"]
+    assert sent["sent"] + dropped == sent["received"] + missed == cycles
+    import numpy as np
+
+    off = np.abs(run.record.torques - run.reference).max(axis=1) > 1e-12
+    assert int(off.sum()) == missed
+    assert run.exit_codes == {1: 0, 2: 0, 3: 0} and not agent_children()
+    assert run.summary()["lost"] == {"dropped": {"1>2": dropped}, "missed": {"1>2": missed}}
+
+
+@needs_libzmq
+def test_all_messages_lost_is_the_fault_path(built):
+    with pytest.raises(RunFault, match=r"K2 faulted: .*link 1>2"):
+        run_controller(3, "recursive", cycles=20, agents=built, timeout=2.0, agent_settings={
+            2: {"misses": 3, "deadline": 0.05}, 1: {"drop": "1>2 1"}})
+    assert not agent_children()

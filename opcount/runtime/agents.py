@@ -39,8 +39,8 @@ from ..version import __version__
 from .assignment import sample_names
 
 __all__ = ["AGENT_FORMS", "AGENT_FILES", "INSTALL_HINT", "AgentsUnavailable", "AgentPrograms", "agent_sources",
-           "agent_config", "agent_launcher", "with_agents", "check_agent_form", "libzmq_missing", "STRICT_AGENT_FLAGS",
-           "SANITIZER_FLAGS"]
+           "FAULT_SETTINGS", "agent_config", "agent_launcher", "with_agents", "check_agent_form", "libzmq_missing",
+           "STRICT_AGENT_FLAGS", "SANITIZER_FLAGS"]
 
 #: Schemes with generated agents: the generated folder's layout runs them (recursive: the split;
 #: cse: the paper's per-joint controllers; central: node 1 computes every torque).
@@ -196,7 +196,11 @@ def _number(x: float) -> str:
     return repr(float(x))  # the shortest text that reads back to the same double
 
 
-def agent_config(cfg: dict, binds: dict[str, str], ts: float, header: str = "") -> str:
+#: Settings of the degraded rule and fault injection an agent takes beyond the node configuration.
+FAULT_SETTINGS = ("misses", "deadline", "drop")
+
+
+def agent_config(cfg: dict, binds: dict[str, str], ts: float, header: str = "", settings: dict | None = None) -> str:
     """The text of ``agent_<i>.conf`` (see opc_agent.h) for the node configuration `cfg`.
 
     `binds` gives the addresses the agent listens at: ``"sample"`` and one per incoming link.
@@ -215,6 +219,10 @@ def agent_config(cfg: dict, binds: dict[str, str], ts: float, header: str = "") 
               "params " + " ".join(_number(v) for v in params),
               "kp " + " ".join(_number(v) for v in cfg["gains"]["kp"]),
               "kv " + " ".join(_number(v) for v in cfg["gains"]["kv"])]
+    for key, value in (settings or {}).items():
+        if key not in FAULT_SETTINGS:
+            raise InvalidInputError(f"unknown agent setting {key!r}; choose from {', '.join(FAULT_SETTINGS)}")
+        lines.append(f"{key} {value}")
     for line in lines:
         if any(ch in line for ch in "\n\r") or (not line.startswith("#") and "#" in line):
             raise InvalidInputError(f"an address or value would break the configuration: {line!r}")
@@ -292,12 +300,14 @@ class AgentPrograms:
     cflags: str
 
 
-def agent_launcher(programs: AgentPrograms, ts: float, nodes=None):
+def agent_launcher(programs: AgentPrograms, ts: float, nodes=None, settings: dict | None = None):
     """``launch`` for `opcount.runtime.supervisor.supervise`: node j runs ``programs.programs[j - 1]``
     with an ``agent_<j>.conf`` written beside its JSON configuration. Over ipc the agent listens at
     the paths the Python node would bind; over tcp at 127.0.0.1 on a port the system chooses (its
     HELLO says which). With `nodes` (a set of indices) only those run as C agents, the others as
-    Python-hosted nodes: the two speak one wire format and take each other's place."""
+    Python-hosted nodes: the two speak one wire format and take each other's place. `settings`
+    maps a node (or ``"all"``) to extra configuration (`FAULT_SETTINGS`: the degraded rule for late
+    or lost messages, injected loss)."""
     from .supervisor import python_node
 
     def launch(j: int, cfg: dict, path: Path) -> list[str]:
@@ -311,7 +321,8 @@ def agent_launcher(programs: AgentPrograms, ts: float, nodes=None):
         binds = {"sample": bind(f"k{j}-sample"),
                  **{link: bind(f"link-{link.replace('>', '-')}") for link in cfg["incoming"]}}
         conf = Path(path).with_suffix(".conf")
-        conf.write_text(agent_config(cfg, binds, ts), encoding="utf-8")
+        extra = {**(settings or {}).get("all", {}), **(settings or {}).get(j, {})}
+        conf.write_text(agent_config(cfg, binds, ts, settings=extra), encoding="utf-8")
         return [str(programs.programs[j - 1]), str(conf)]
 
     return launch

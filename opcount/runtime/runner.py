@@ -97,6 +97,17 @@ class RunResult:
                     out[reason] = out.get(reason, 0) + count
         return out
 
+    @property
+    def losses(self) -> dict:
+        """Per link, messages dropped by the sender (injected) and missed by the receiver (its last
+        values used instead): the C agents' degraded rule (`opcount.runtime.agents.FAULT_SETTINGS`)."""
+        out: dict = {"dropped": {}, "missed": {}}
+        for r in self.reports:
+            for key in out:
+                for link, count in r.get(key, {}).items():
+                    out[key][link] = out[key].get(link, 0) + count
+        return out
+
     def to_pandas(self):
         import pandas as pd
 
@@ -117,6 +128,7 @@ class RunResult:
                 "node_pids": [r["pid"] for r in self.reports],
                 "max_deviation": self.max_deviation, "deadline_misses": self.record.misses,
                 "skipped_ticks": self.record.skipped, "overruns": self.record.overruns, "refused": self.refused,
+                "lost": self.losses,
                 **self.measurement.summary()}
 
     def to_dict(self) -> dict:
@@ -254,7 +266,7 @@ def calibrate_for(arm, form: str, transport: str = "ipc"):
 def run_controller(arm, form: str = "recursive", transport: str = "ipc", ts: float = 1e-3,
                    cycles: int | None = None, duration: float | None = None, clock: str = "lockstep",
                    timeout: float = 5.0, calibration=None, progress=None, probe=None, agents=None,
-                   agent_nodes=None) -> RunResult:
+                   agent_nodes=None, agent_settings=None) -> RunResult:
     """Run `form` on `arm` (the planar arm's N, a `PlanarArm` or a `Chain`), one process per node.
 
     Parameters
@@ -281,6 +293,9 @@ def run_controller(arm, form: str = "recursive", transport: str = "ipc", ts: flo
         and form) instead of the Python-hosted nodes: same wire, supervisor, plant and checks.
     agent_nodes : set of int, optional
         With `agents`: only these nodes run as C agents, the others as Python-hosted nodes.
+    agent_settings : dict, optional
+        With `agents`: node (or ``"all"``) -> extra settings of its configuration
+        (`opcount.runtime.agents.FAULT_SETTINGS`: ``misses``, ``deadline``, ``drop``).
     """
     cycles = check_run_options(form, transport, clock, ts, cycles, duration)
     p = prepare(arm, form)
@@ -316,7 +331,7 @@ def run_controller(arm, form: str = "recursive", transport: str = "ipc", ts: flo
             agent_nodes = set(agent_nodes)
             if not agent_nodes or not agent_nodes <= set(range(1, plan.dof + 1)):
                 raise InvalidInputError(f"agent_nodes must be nodes among 1..{plan.dof}, got {sorted(agent_nodes)}")
-        launch = agent_launcher(agents, float(ts), agent_nodes)
+        launch = agent_launcher(agents, float(ts), agent_nodes, agent_settings)
         kind = "c" if agent_nodes is None or len(agent_nodes) == plan.dof else \
             "c at " + ", ".join(f"K{j}" for j in sorted(agent_nodes))
     exits: dict = {}
