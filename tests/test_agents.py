@@ -213,7 +213,7 @@ def test_a_killed_agent_is_reported_and_every_process_reaped(built):
     def kill_k2(nodes):
         os.kill(nodes.pids[2], signal.SIGKILL)
 
-    with pytest.raises(RunFault, match=r"K2"):
+    with pytest.raises(RunFault, match=r"K2 exited with status -9"):
         run_controller(3, "recursive", cycles=CYCLES, agents=built, probe=kill_k2, timeout=1.0)
     assert not agent_children()
 

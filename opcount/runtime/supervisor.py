@@ -67,7 +67,11 @@ class NodeSet:
         msg = wire.decode(self.control.recv())
         doc = msg.document()
         if msg.kind == wire.FAULT:
-            raise RunFault(f"node K{doc.get('node')} faulted: {doc.get('error')}")
+            # A neighbour's timeout is often the echo of a node that died: name the dead too.
+            dead = [f"K{j} exited with status {proc.poll()}" for j, proc in enumerate(self.procs, start=1)
+                    if proc.poll() is not None and j != doc.get("node")]
+            raise RunFault(f"node K{doc.get('node')} faulted: {doc.get('error')}"
+                           + (f" ({'; '.join(dead)})" if dead else ""))
         return msg.kind, doc
 
 
