@@ -675,7 +675,8 @@ def test_generate_help_offers_only_generated_forms():
     result = CliRunner().invoke(cli, ["generate", "--help"])
     assert result.exit_code == 0
     assert "[cse|paper|recursive]" in result.output and "'recursive'" in result.output
-    assert "tree" not in result.output and "paper-terms" not in result.output
+    # no analyzer-only form among the choices ("tree" also appears in --urdf's help: the whole tree)
+    assert "|tree" not in result.output and "tree|" not in result.output and "paper-terms" not in result.output
 
 
 def test_cli_bake_params_from_toml(tmp_path):
