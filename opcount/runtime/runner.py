@@ -76,6 +76,8 @@ class RunResult:
     messages: list
     measurement: Measurement
     pids: dict = field(default_factory=dict)
+    nodes: str = "python"  # "python": opcount.runtime.node; "c": the generated agent programs
+    exit_codes: dict = field(default_factory=dict)  # node -> exit status (None: killed when reaped)
 
     @property
     def max_deviation(self) -> float:
@@ -95,6 +97,17 @@ class RunResult:
                     out[reason] = out.get(reason, 0) + count
         return out
 
+    @property
+    def losses(self) -> dict:
+        """Per link, messages dropped by the sender (injected) and missed by the receiver (its last
+        values used instead): the C agents' degraded rule (`opcount.runtime.agents.FAULT_SETTINGS`)."""
+        out: dict = {"dropped": {}, "missed": {}}
+        for r in self.reports:
+            for key in out:
+                for link, count in r.get(key, {}).items():
+                    out[key][link] = out[key].get(link, 0) + count
+        return out
+
     def to_pandas(self):
         import pandas as pd
 
@@ -109,11 +122,13 @@ class RunResult:
         return pd.DataFrame(data)
 
     def summary(self) -> dict:
-        return {"form": self.form, "arm": self.arm_label, "dof": self.dof, "transport": self.transport,
+        return {"form": self.form, "arm": self.arm_label, "dof": self.dof, "nodes": self.nodes,
+                "transport": self.transport,
                 "clock": self.clock, "cycles": self.cycles, "ts": self.ts,
                 "node_pids": [r["pid"] for r in self.reports],
                 "max_deviation": self.max_deviation, "deadline_misses": self.record.misses,
                 "skipped_ticks": self.record.skipped, "overruns": self.record.overruns, "refused": self.refused,
+                "lost": self.losses,
                 **self.measurement.summary()}
 
     def to_dict(self) -> dict:
@@ -250,7 +265,8 @@ def calibrate_for(arm, form: str, transport: str = "ipc"):
 
 def run_controller(arm, form: str = "recursive", transport: str = "ipc", ts: float = 1e-3,
                    cycles: int | None = None, duration: float | None = None, clock: str = "lockstep",
-                   timeout: float = 5.0, calibration=None, progress=None, probe=None) -> RunResult:
+                   timeout: float = 5.0, calibration=None, progress=None, probe=None, agents=None,
+                   agent_nodes=None, agent_settings=None) -> RunResult:
     """Run `form` on `arm` (the planar arm's N, a `PlanarArm` or a `Chain`), one process per node.
 
     Parameters
@@ -272,6 +288,14 @@ def run_controller(arm, form: str = "recursive", transport: str = "ipc", ts: flo
         Wraps the cycles (a progress bar).
     probe : callable, optional
         ``probe(nodes)`` once every node is ready (tests look at the process table there).
+    agents : opcount.runtime.agents.AgentPrograms, optional
+        Run these generated C agent programs (`opcount.runtime.agents.build_agents` of the same arm
+        and form) instead of the Python-hosted nodes: same wire, supervisor, plant and checks.
+    agent_nodes : set of int, optional
+        With `agents`: only these nodes run as C agents, the others as Python-hosted nodes.
+    agent_settings : dict, optional
+        With `agents`: node (or ``"all"``) -> extra settings of its configuration
+        (`opcount.runtime.agents.FAULT_SETTINGS`: ``misses``, ``deadline``, ``drop``).
     """
     cycles = check_run_options(form, transport, clock, ts, cycles, duration)
     p = prepare(arm, form)
@@ -294,7 +318,25 @@ def run_controller(arm, form: str = "recursive", transport: str = "ipc", ts: flo
         from .calibrate import calibrate
 
         calibration = calibrate(plan, configs, lib, params, transport)
-    record, reports, pids = supervise(configs, transport, body, timeout=timeout, probe=probe)
+    launch, kind = None, "python"
+    if agents is not None:
+        from .agents import AgentPrograms, agent_launcher
+
+        if not isinstance(agents, AgentPrograms):
+            raise InvalidInputError(f"agents must be AgentPrograms (build_agents), got {type(agents).__name__}")
+        if agents.form != form or len(agents.programs) != plan.dof:
+            raise InvalidInputError(f"the agents run {agents.form!r} on {len(agents.programs)} nodes, "
+                                    f"this run is {form!r} on {plan.dof}")
+        if agent_nodes is not None:
+            agent_nodes = set(agent_nodes)
+            if not agent_nodes or not agent_nodes <= set(range(1, plan.dof + 1)):
+                raise InvalidInputError(f"agent_nodes must be nodes among 1..{plan.dof}, got {sorted(agent_nodes)}")
+        launch = agent_launcher(agents, float(ts), agent_nodes, agent_settings)
+        kind = "c" if agent_nodes is None or len(agent_nodes) == plan.dof else \
+            "c at " + ", ".join(f"K{j}" for j in sorted(agent_nodes))
+    exits: dict = {}
+    record, reports, pids = supervise(configs, transport, body, timeout=timeout, probe=probe, exits=exits,
+                                      **({"launch": launch} if launch else {}))
     cycles = len(record.sent)  # in real time, ticks at which a cycle was still in flight sampled nothing
     reference = reference_torques(lib, form, params, scenario.kp, scenario.kv, record.samples) \
         if clock == "lockstep" else None
@@ -308,4 +350,4 @@ def run_controller(arm, form: str = "recursive", transport: str = "ipc", ts: flo
     label = work.name
     measurement = measure(plan, configs, record, reports, calibration)
     return RunResult(form, transport, clock, plan.dof, cycles, float(ts), label, record, reports, reference,
-                     messages, measurement, pids)
+                     messages, measurement, pids, kind, exits)
