@@ -39,7 +39,9 @@ def test_a_mistyped_command_gets_a_suggestion(typed, meant):
 def test_an_unknown_command_lists_the_commands():
     res = _invoke("frobnicate")
     assert res.exit_code == 2 and "did you mean" not in res.output
-    assert "no command 'frobnicate'" in res.output and "analyze, compare" in res.output
+    assert "no command 'frobnicate'" in res.output
+    listed = res.output.split("commands: ", 1)[1].split(" (", 1)[0].split(", ")
+    assert {"analyze", "compare", "generate", "simulate", "run", "messages"} <= set(listed)
 
 
 @pytest.mark.parametrize("flag", ["-V", "--version"])

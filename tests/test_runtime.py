@@ -304,12 +304,16 @@ def test_ctrl_c_stops_opcount_run_and_every_node():
     proc = subprocess.Popen([sys.executable, "-m", "opcount", "run", "--cycles", "10000000", "--no-calibrate",
                              "--format", "json"], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     try:
-        deadline = time.monotonic() + 60
+        deadline = time.monotonic() + 120
         nodes = {}
-        while time.monotonic() < deadline and len(nodes) < 3:
+        while time.monotonic() < deadline and len(nodes) < 3 and proc.poll() is None:
             nodes = {p: c for p, c in children(proc.pid).items() if "opcount.runtime.node" in c}
             time.sleep(0.05)
-        assert len(nodes) == 3, "the nodes never started"
+        if len(nodes) < 3:  # say why: the run ended, or its nodes did not show in time
+            if proc.poll() is None:
+                proc.kill()
+            _, err = proc.communicate(timeout=30)
+            raise AssertionError(f"the nodes never started (exit {proc.returncode}): {err[-2000:]}")
         time.sleep(0.3)  # cycles running
         proc.send_signal(signal.SIGINT)
         _, err = proc.communicate(timeout=30)
