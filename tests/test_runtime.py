@@ -295,14 +295,17 @@ def test_cli_run_bad_input_one_line_exit_2(tmp_path, args, words):
     assert not node_children()
 
 
-def test_ctrl_c_stops_opcount_run_and_every_node():
+def test_ctrl_c_stops_opcount_run_and_every_node(tmp_path):
     """SIGINT to `opcount run` while its nodes run: it exits with 128 + 2 and no node survives."""
     import signal
     import subprocess
     import sys
 
+    # Outside the checkout: `python -m` puts the working folder first on sys.path, and the source
+    # tree is not the installed package (its templates install as opcount.templates).
     proc = subprocess.Popen([sys.executable, "-m", "opcount", "run", "--cycles", "10000000", "--no-calibrate",
-                             "--format", "json"], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+                             "--format", "json"], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+                            cwd=tmp_path)
     try:
         deadline = time.monotonic() + 120
         nodes = {}
